@@ -1,0 +1,215 @@
+"""Task cards (``tasks/*.toml``): loading and validation.
+
+A task card is the single source of truth for a task's registration and evaluation
+protocol. This module only reads and checks them (stdlib only, so ``import hrc_bench``
+stays cheap); :mod:`hrc_bench.protocol` runs policies under them.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+SCHEMA = 1
+
+
+class CardError(ValueError):
+    """A task card is missing, malformed, or inconsistent."""
+
+
+@dataclass(frozen=True)
+class Budget:
+    """One training-budget tier of a protocol (``smoke`` for CI, ``full`` for reported results)."""
+
+    name: str
+    values: dict[str, int]
+    """Tier settings, e.g. ``episodes``, ``pretrain_steps``, ``demonstrations``."""
+
+    def __getitem__(self, key: str) -> int:
+        if key not in self.values:
+            raise CardError(f"budget {self.name!r} has no {key!r}; it has {sorted(self.values)}")
+        return self.values[key]
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A kwargs variant registered beside the task's main id."""
+
+    id: str
+    kwargs: dict[str, Any]
+    summary: str = ""
+
+
+@dataclass(frozen=True)
+class TaskCard:
+    """A parsed, validated task card."""
+
+    path: str
+    revision: int
+    id: str
+    entry_point: str
+    max_episode_steps: int
+    kwargs: dict[str, Any]
+    summary: str
+    study: str
+    variants: tuple[Variant, ...]
+    human_kind: str
+    train_humans: tuple[str, ...]
+    test_humans: tuple[str, ...]
+    demonstrator: str
+    setting: str
+    train_seeds: tuple[int, ...]
+    eval_seeds: tuple[int, ...]
+    episodes_per_product: int
+    primary_metric: str
+    primary_max: float
+    secondary_metrics: tuple[str, ...]
+    budgets: dict[str, Budget]
+    normalization: dict[str, Any]
+    reference: dict[str, Any] = field(default_factory=dict)
+    vector_entry_point: str | None = None
+
+    @property
+    def version(self) -> int:
+        """The ``-vN`` of the task id."""
+        return int(self.id.rsplit("-v", 1)[1])
+
+    def budget(self, name: str) -> Budget:
+        if name not in self.budgets:
+            raise CardError(f"unknown budget {name!r} for {self.id}; the task card has {sorted(self.budgets)}")
+        return self.budgets[name]
+
+
+def cards_dir() -> Path:
+    """Where the task cards are: inside the installed package, or ``tasks/`` of a source checkout."""
+    try:
+        packaged = Path(str(resources.files("hrc_bench.tasks")))
+        if packaged.is_dir() and any(packaged.glob("*.toml")):
+            return packaged
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parent.parent / "tasks"
+
+
+def _get(table: dict[str, Any], key: str, kind: type | tuple[type, ...], where: str) -> Any:
+    if key not in table:
+        raise CardError(f"{where}: missing key {key!r}")
+    value = table[key]
+    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+        names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+        raise CardError(f"{where}: {key!r} must be {names}, got {value!r}")
+    return value
+
+
+def _int_list(table: dict[str, Any], key: str, where: str) -> tuple[int, ...]:
+    values = _get(table, key, list, where)
+    if not values or not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        raise CardError(f"{where}: {key!r} must be a non-empty list of integers, got {values!r}")
+    return tuple(values)
+
+
+def _str_list(table: dict[str, Any], key: str, where: str) -> tuple[str, ...]:
+    values = _get(table, key, list, where)
+    if not all(isinstance(v, str) for v in values):
+        raise CardError(f"{where}: {key!r} must be a list of strings, got {values!r}")
+    return tuple(values)
+
+
+def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
+    """Validate the parsed TOML of a task card."""
+    if _get(data, "schema", int, path) != SCHEMA:
+        raise CardError(f"{path}: schema {data['schema']} is not supported; this hrc-bench reads schema {SCHEMA}")
+    task = _get(data, "task", dict, path)
+    humans = _get(data, "humans", dict, path)
+    protocol = _get(data, "protocol", dict, path)
+    where = f"{path} [task]"
+    task_id = _get(task, "id", str, where)
+    if not task_id.startswith("HRC/") or "-v" not in task_id or not task_id.rsplit("-v", 1)[1].isdigit():
+        raise CardError(f"{where}: id must look like 'HRC/Name-vN', got {task_id!r}")
+    budgets_table = _get(protocol, "budgets", dict, f"{path} [protocol]")
+    budgets = {}
+    for name, values in budgets_table.items():
+        if not isinstance(values, dict) or not all(
+            isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in values.values()
+        ):
+            raise CardError(f"{path} [protocol.budgets.{name}]: values must be non-negative integers, got {values!r}")
+        budgets[name] = Budget(name, dict(values))
+    for tier in ("smoke", "full"):
+        if tier not in budgets:
+            raise CardError(f"{path} [protocol.budgets]: missing the {tier!r} tier")
+    variants = []
+    for i, v in enumerate(data.get("variants", [])):
+        vw = f"{path} [[variants]] #{i}"
+        variants.append(Variant(_get(v, "id", str, vw), dict(_get(v, "kwargs", dict, vw)), v.get("summary", "")))
+    where_p = f"{path} [protocol]"
+    card = TaskCard(
+        path=path,
+        revision=_get(data, "revision", int, path),
+        id=task_id,
+        entry_point=_get(task, "entry_point", str, where),
+        max_episode_steps=_get(task, "max_episode_steps", int, where),
+        kwargs=dict(task.get("kwargs", {})),
+        summary=task.get("summary", ""),
+        study=task.get("study", ""),
+        variants=tuple(variants),
+        human_kind=_get(humans, "kind", str, f"{path} [humans]"),
+        train_humans=_str_list(humans, "train", f"{path} [humans]"),
+        test_humans=_str_list(humans, "test", f"{path} [humans]"),
+        demonstrator=humans.get("demonstrator", "oracle"),
+        setting=_get(protocol, "setting", str, where_p),
+        train_seeds=_int_list(protocol, "train_seeds", where_p),
+        eval_seeds=_int_list(protocol, "eval_seeds", where_p),
+        episodes_per_product=_get(protocol, "episodes_per_product", int, where_p),
+        primary_metric=_get(protocol, "primary_metric", str, where_p),
+        primary_max=float(_get(protocol, "primary_max", (int, float), where_p)),
+        secondary_metrics=_str_list(protocol, "secondary_metrics", where_p),
+        budgets=budgets,
+        normalization=dict(data.get("normalization", {})),
+        reference=dict(data.get("reference", {})),
+        vector_entry_point=task.get("vector_entry_point"),
+    )
+    if set(card.train_seeds) & set(card.eval_seeds):
+        raise CardError(f"{where_p}: eval_seeds must be disjoint from train_seeds; both have "
+                        f"{sorted(set(card.train_seeds) & set(card.eval_seeds))}")
+    if set(card.train_humans) & set(card.test_humans):
+        raise CardError(f"{path} [humans]: test profiles must be held out from train; both have "
+                        f"{sorted(set(card.train_humans) & set(card.test_humans))}")
+    if card.max_episode_steps < 1 or card.episodes_per_product < 1:
+        raise CardError(f"{path}: max_episode_steps and episodes_per_product must be positive")
+    return card
+
+
+def load_card_file(path: str | Path) -> TaskCard:
+    """Read and validate one task card file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise CardError(f"task card {path} does not exist") from None
+    except tomllib.TOMLDecodeError as e:
+        raise CardError(f"{path}: not valid TOML ({e})") from None
+    return parse_card(data, str(path))
+
+
+def all_cards() -> dict[str, TaskCard]:
+    """Every task card shipped with hrc-bench, keyed by task id."""
+    cards = {}
+    for path in sorted(cards_dir().glob("*.toml")):
+        card = load_card_file(path)
+        cards[card.id] = card
+    return cards
+
+
+def load_card(task_id: str) -> TaskCard:
+    """The task card of a task id (a variant id gives its parent task's card)."""
+    cards = all_cards()
+    if task_id in cards:
+        return cards[task_id]
+    for card in cards.values():
+        if any(v.id == task_id for v in card.variants):
+            return card
+    known = sorted(cards) + sorted(v.id for c in cards.values() for v in c.variants)
+    raise CardError(f"unknown task {task_id!r}; known tasks: {', '.join(known)}")

@@ -1,0 +1,86 @@
+"""The oracle acceptor: the person of the letter-assembly study.
+
+The person intends one product (a word). The robot offers one block at a time; the person
+accepts it iff its letter is the next letter of the intended word (blocks with the same
+letter are interchangeable), otherwise puts it back. Profiles add the established
+simulated-teacher imperfections with explicit rates: mistaken feedback, impatience, and a
+preference over products.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class OracleAcceptorProfile:
+    """Parameters of a simulated person who accepts or rejects offered parts."""
+
+    name: str
+    """Profile name, as given to ``gym.make(..., human=name)``."""
+    mistake_rate: float = 0.0
+    """Probability that a response is wrong: a right part rejected or a wrong part accepted."""
+    impatience: int | None = None
+    """After this many rejections in a row the person fetches the next part themselves
+    (counted as human effort); ``None`` never."""
+    preferred_product: str | None = None
+    """The product the person chooses more often (``None``: all products equally often)."""
+    preference: float = 0.8
+    """Probability of choosing ``preferred_product``; the rest is shared equally."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.mistake_rate <= 1.0:
+            raise ValueError(f"mistake_rate must be in [0, 1], got {self.mistake_rate}")
+        if self.impatience is not None and self.impatience < 1:
+            raise ValueError(f"impatience must be a positive number of rejections or None, got {self.impatience}")
+        if not 0.0 <= self.preference <= 1.0:
+            raise ValueError(f"preference must be in [0, 1], got {self.preference}")
+        if self.preferred_product is not None and self.preferred_product != self.preferred_product.upper():
+            raise ValueError(f"preferred_product must be an upper-case word, got {self.preferred_product!r}")
+
+
+class OracleAcceptor:
+    """Maps what the person perceives (the offered letter, the letter they need) to accept/reject.
+
+    The simulator owns no generator: the env passes its human stream, so the person's
+    noise is reproducible from ``reset(seed=...)`` and independent of the world's.
+    """
+
+    def __init__(self, profile: OracleAcceptorProfile) -> None:
+        self.profile = profile
+
+    def product_probabilities(self, products: Sequence[str]) -> np.ndarray:
+        """Probability of intending each product, in the order given."""
+        n = len(products)
+        preferred = self.profile.preferred_product
+        if preferred is None:
+            return np.full(n, 1.0 / n)
+        if preferred not in products:
+            raise ValueError(
+                f"human profile {self.profile.name!r} prefers {preferred!r}, which is not one of the "
+                f"task's products {list(products)}; pick a profile for these products"
+            )
+        if n == 1:
+            return np.ones(1)
+        probs = np.full(n, (1.0 - self.profile.preference) / (n - 1))
+        probs[list(products).index(preferred)] = self.profile.preference
+        return probs
+
+    def choose_product(self, products: Sequence[str], rng: np.random.Generator) -> int:
+        """Index of the product the person intends this episode."""
+        return int(rng.choice(len(products), p=self.product_probabilities(products)))
+
+    def respond(self, offered: str, needed: str, rng: np.random.Generator) -> tuple[bool, bool]:
+        """Whether the person accepts ``offered`` when they need ``needed``, and whether that was a mistake."""
+        right = offered == needed
+        # One draw per response, always, so the human stream stays aligned across policies.
+        mistake = bool(rng.random() < self.profile.mistake_rate)
+        return right != mistake, mistake
+
+    def fetches_after(self, rejections_in_a_row: int) -> bool:
+        """Whether the person gives up on the robot and fetches the next part themselves."""
+        k = self.profile.impatience
+        return k is not None and rejections_in_a_row >= k

@@ -1,0 +1,30 @@
+"""Register every task of ``tasks/*.toml`` (and its kwargs variants) in gymnasium.
+
+Registration is idempotent and cheap: it reads the cards and registers string entry
+points; no env module is imported until ``gymnasium.make``.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from hrc_bench.cards import all_cards
+
+
+def register_tasks() -> list[str]:
+    """Register all tasks; return their ids. Calling it again changes nothing."""
+    ids = []
+    for card in all_cards().values():
+        entries = [(card.id, card.kwargs), *((v.id, {**card.kwargs, **v.kwargs}) for v in card.variants)]
+        for env_id, kwargs in entries:
+            ids.append(env_id)
+            if env_id in gym.registry:
+                continue
+            gym.register(
+                id=env_id,
+                entry_point=card.entry_point,
+                vector_entry_point=card.vector_entry_point,
+                max_episode_steps=card.max_episode_steps,
+                kwargs=dict(kwargs),
+            )
+    return ids
