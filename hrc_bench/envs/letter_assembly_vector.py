@@ -1,0 +1,148 @@
+"""A native numpy vector env for HRC/LetterAssembly-v0: N episodes stepped as arrays.
+
+``gymnasium.make_vec("HRC/LetterAssembly-v0", num_envs=1024, vectorization_mode="vector_entry_point")``.
+Same dynamics, rewards and human model as :class:`LetterAssemblyEnv`; the person's noise
+of all N envs comes from one human stream of the reset seed, so a vector rollout is
+reproducible but not draw-for-draw equal to N single envs. Autoreset is gymnasium's
+next-step mode: the step after an episode ends resets that env (reward 0).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector.utils import batch_space
+
+from hrc_bench.envs.letter_assembly import DEFAULT_BLOCKS, DEFAULT_PRODUCTS, human_rng, resolve_blocks
+from hrc_bench.humans.oracle_acceptor import OracleAcceptor, OracleAcceptorProfile
+from hrc_bench.humans.profiles import get_profile
+
+
+class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` letter-assembly episodes in numpy arrays. See :class:`LetterAssemblyEnv`."""
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}  # noqa: RUF012
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        products: Sequence[str] = DEFAULT_PRODUCTS,
+        blocks: str | None = DEFAULT_BLOCKS,
+        human: str | OracleAcceptorProfile = "oracle",
+        max_episode_steps: int = 50,
+    ) -> None:
+        self.num_envs = num_envs
+        self.products = tuple(products)
+        self.blocks = resolve_blocks(self.products, blocks)
+        self.profile = get_profile(human)
+        self._product_probs = OracleAcceptor(self.profile).product_probabilities(self.products)
+        self.max_episode_steps = max_episode_steps
+        self.n_blocks = len(self.blocks)
+        self.max_len = max(len(w) for w in self.products)
+
+        self.single_observation_space = spaces.Box(0.0, 1.0, (self.max_len, self.n_blocks), np.float32)
+        self.single_action_space = spaces.Discrete(self.n_blocks)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+
+        letters = sorted(set(self.blocks))
+        code = {c: i for i, c in enumerate(letters)}
+        self._block_letter = np.array([code[c] for c in self.blocks], np.int64)
+        # Products as letter codes, padded with -1 (never matches a block).
+        self._product_letters = np.full((len(self.products), self.max_len), -1, np.int64)
+        for p, word in enumerate(self.products):
+            self._product_letters[p, : len(word)] = [code[c] for c in word]
+        self._product_len = np.array([len(w) for w in self.products], np.int64)
+
+        n = num_envs
+        self._obs = np.zeros((n, self.max_len, self.n_blocks), np.float32)
+        self._used = np.zeros((n, self.n_blocks), bool)
+        self._length = np.zeros(n, np.int64)
+        self._product = np.zeros(n, np.int64)
+        self._in_a_row = np.zeros(n, np.int64)
+        self._rejections = np.zeros(n, np.int64)
+        self._steps = np.zeros(n, np.int64)
+        self._autoreset = np.zeros(n, bool)
+        self._rows = np.arange(n)
+        self._human_rng = human_rng(0)
+
+    def _first_free(self, rows: np.ndarray, letters: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For each row, the first unused block with the given letter, and whether there is one."""
+        match = (~self._used[rows]) & (self._block_letter[None, :] == letters[:, None])
+        return match.argmax(axis=1), match.any(axis=1)
+
+    def _place(self, rows: np.ndarray, blocks: np.ndarray) -> None:
+        self._obs[rows, self._length[rows], blocks] = 1.0
+        self._used[rows, blocks] = True
+        self._length[rows] += 1
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        if rows.size == 0:
+            return
+        self._product[rows] = self._human_rng.choice(len(self.products), size=rows.size, p=self._product_probs)
+        self._obs[rows] = 0.0
+        self._used[rows] = False
+        self._length[rows] = 0
+        self._in_a_row[rows] = 0
+        self._rejections[rows] = 0
+        self._steps[rows] = 0
+        first, _ = self._first_free(rows, self._product_letters[self._product[rows], 0])
+        self._place(rows, first)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._human_rng = human_rng(seed)
+        self._reset_rows(self._rows)
+        self._autoreset[:] = False
+        return self._obs.copy(), {}
+
+    def step(self, actions: Any):
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
+            raise ValueError(
+                f"actions must be an integer array of shape ({self.num_envs},), got dtype {actions.dtype} "
+                f"and shape {actions.shape}"
+            )
+        if actions.min() < 0 or actions.max() >= self.n_blocks:
+            raise ValueError(f"actions must be block indices in [0, {self.n_blocks}), got {actions.min()}..{actions.max()}")
+        rows = self._rows
+        rewards = np.zeros(self.num_envs, np.float64)
+        done_before = self._autoreset.copy()
+        live = ~done_before
+
+        invalid = self._used[rows, actions] & live
+        valid = ~self._used[rows, actions] & live
+        needed = self._product_letters[self._product, np.minimum(self._length, self.max_len - 1)]
+        right = self._block_letter[actions] == needed
+        mistake = self._human_rng.random(self.num_envs) < self.profile.mistake_rate
+        accepted = valid & (right != mistake)
+        rejected = valid & ~accepted
+        rewards[invalid] = -1.0
+        rewards[accepted] = 1.0
+        rewards[rejected] = -1.0
+
+        self._place(rows[accepted], actions[accepted])
+        self._in_a_row[accepted] = 0
+        self._in_a_row[rejected] += 1
+        self._rejections[rejected] += 1
+        if self.profile.impatience is not None:
+            fetch_rows = rows[rejected & (self._in_a_row >= self.profile.impatience)]
+            own, has = self._first_free(fetch_rows, needed[fetch_rows])
+            self._place(fetch_rows[has], own[has])
+            self._in_a_row[fetch_rows[has]] = 0
+
+        self._steps[live] += 1
+        complete = self._length == self._product_len[self._product]
+        next_letter = self._product_letters[self._product, np.minimum(self._length, self.max_len - 1)]
+        _, has_next = self._first_free(rows, next_letter)
+        terminated = live & (complete | ~has_next)
+        truncated = live & ~terminated & (self._steps >= self.max_episode_steps)
+
+        self._reset_rows(rows[done_before])
+        self._autoreset = terminated | truncated
+        return self._obs.copy(), rewards, terminated, truncated, {}

@@ -1,0 +1,90 @@
+"""Built-in reference policies: the normalization anchors and the demonstrators.
+
+A policy maps an observation to an action: ``policy(obs) -> action``. A *privileged*
+policy (``privileged = True``) also reads the env's internal state, as a scripted expert or
+a human demonstrator does (they know the product they intend); the protocol passes it the
+unwrapped env as ``policy(obs, env=...)``. ``reset(seed)`` is called at each episode start.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+
+
+DEMONSTRATOR_STREAM = 0x44454D4F  # the demonstrator's noise: its own stream of the episode seed
+
+
+class Policy(Protocol):
+    def __call__(self, obs: Any) -> Any: ...
+
+
+def next_block(env: Any) -> int:
+    """The first unused block with the letter the person needs next (LetterAssembly)."""
+    needed = env._product[len(env._assembly)]
+    block = env._free_block(needed)
+    if block is None:
+        raise RuntimeError(f"no free block {needed!r} is left; the episode is at a dead end")
+    return int(block)
+
+
+class RandomPolicy:
+    """Uniformly random actions from a seeded generator (the 0 of the normalized score)."""
+
+    privileged = False
+
+    def __init__(self, action_space: Any, seed: int = 0) -> None:
+        self.action_space = action_space
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, obs: Any, env: Any = None) -> Any:
+        return np.int64(self.rng.integers(self.action_space.n))
+
+
+class ExpertPolicy:
+    """The scripted expert that follows the oracle: always offers the part the person needs (the 1)."""
+
+    privileged = True
+
+    def reset(self, seed: int) -> None:
+        pass
+
+    def __call__(self, obs: Any, env: Any = None) -> Any:
+        return np.int64(next_block(env))
+
+
+class NoisyDemonstrator:
+    """A non-expert demonstrator: the expert, but with probability ``error_rate`` a random free block."""
+
+    privileged = True
+
+    def __init__(self, error_rate: float = 0.2, seed: int = 0) -> None:
+        if not 0.0 <= error_rate <= 1.0:
+            raise ValueError(f"error_rate must be in [0, 1], got {error_rate}")
+        self.error_rate = error_rate
+        self.rng = np.random.default_rng([seed, DEMONSTRATOR_STREAM])
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng([seed, DEMONSTRATOR_STREAM])
+
+    def __call__(self, obs: Any, env: Any = None) -> Any:
+        if self.rng.random() < self.error_rate:
+            free = [i for i, used in enumerate(env._used) if not used]
+            return np.int64(free[self.rng.integers(len(free))])
+        return np.int64(next_block(env))
+
+
+BUILTIN = ("random", "expert")
+
+
+def builtin_policy(name: str, env: Any) -> Any:
+    """A built-in policy by name, for ``hrc-bench evaluate --policy builtin:NAME``."""
+    if name == "random":
+        return RandomPolicy(env.action_space)
+    if name == "expert":
+        return ExpertPolicy()
+    raise ValueError(f"unknown built-in policy {name!r}; known: {', '.join(BUILTIN)}")

@@ -1,0 +1,197 @@
+"""Run a policy under a task card's evaluation protocol and produce per-episode records.
+
+``evaluate(policy, card)`` is the only place where evaluation episodes are run: every
+score, table and leaderboard row is computed from the records it returns.
+
+Each evaluation episode is identified by ``(eval_seed, episode)``; its reset seed is derived
+from that pair only, so every policy and every human profile meets the same worlds and the
+same human noise (common random numbers).
+"""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from tqdm.auto import tqdm
+
+import hrc_bench
+from hrc_bench.cards import TaskCard, load_card
+
+RESULTS_SCHEMA = "hrc-bench/results/1"
+
+
+def episode_seed(eval_seed: int, episode: int) -> int:
+    """The reset seed of evaluation episode ``episode`` under ``eval_seed`` (a 32-bit integer)."""
+    return int(np.random.SeedSequence([eval_seed, episode]).generate_state(1)[0])
+
+
+@dataclass(frozen=True)
+class EvalEpisode:
+    """One evaluation episode of a protocol: which seed, person and product."""
+
+    eval_seed: int
+    episode: int
+    human: str
+    product: str | None
+
+    @property
+    def reset_seed(self) -> int:
+        return episode_seed(self.eval_seed, self.episode)
+
+
+def episodes(card: TaskCard, humans: tuple[str, ...] | None = None, products: tuple[str, ...] | None = None,
+             ) -> Iterator[EvalEpisode]:
+    """The protocol's evaluation episodes: every eval seed x test human x product x repeat."""
+    humans = card.test_humans if humans is None else humans
+    if products is None:
+        # Tasks with products evaluate each equally often; others have one unnamed "product".
+        products = tuple(card.kwargs.get("products", ())) or (None,)
+    for eval_seed in card.eval_seeds:
+        i = 0
+        for human in humans:
+            for product in products:
+                for _ in range(card.episodes_per_product):
+                    yield EvalEpisode(eval_seed, i, human, product)
+                    i += 1
+
+
+def sb3_policy(model: Any) -> Callable[[Any], Any]:
+    """Adapt a stable-baselines3 model to ``policy(obs) -> action`` (deterministic)."""
+
+    def act(obs: Any) -> Any:
+        action, _ = model.predict(obs, deterministic=True)
+        return action
+
+    return act
+
+
+def run_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any] | None = None,
+                ) -> tuple[float, int, dict[str, Any], list[int]]:
+    """One episode: (return, length, last info, actions)."""
+    if hasattr(policy, "reset"):
+        policy.reset(seed)
+    privileged = getattr(policy, "privileged", False)
+    obs, info = env.reset(seed=seed, options=options)
+    total, length, actions = 0.0, 0, []
+    while True:
+        action = policy(obs, env=env.unwrapped) if privileged else policy(obs)
+        actions.append(int(np.asarray(action).reshape(())))
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += float(reward)
+        length += 1
+        if terminated or truncated:
+            return total, length, info, actions
+
+
+def evaluate(
+    policy: Any,
+    card: TaskCard | str,
+    *,
+    policy_id: str,
+    train_seed: int | None = None,
+    humans: tuple[str, ...] | None = None,
+    env_id: str | None = None,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """Evaluate ``policy`` under the protocol; return one flat record per episode.
+
+    ``humans`` defaults to the card's held-out test profiles; ``env_id`` to the card's task.
+    """
+    card = load_card(card) if isinstance(card, str) else card
+    env_id = env_id or card.id
+    plan = list(episodes(card, humans))
+    envs: dict[str, gym.Env] = {}
+    records = []
+    for ep in tqdm(plan, desc=f"evaluate {policy_id}", disable=not progress, unit="ep"):
+        if ep.human not in envs:
+            envs[ep.human] = gym.make(env_id, human=ep.human)
+        options = None if ep.product is None else {"product": ep.product}
+        ret, length, info, _ = run_episode(envs[ep.human], policy, ep.reset_seed, options)
+        record: dict[str, Any] = {
+            "task": env_id,
+            "task_version": card.version,
+            "protocol_revision": card.revision,
+            "policy": policy_id,
+            "train_seed": train_seed,
+            "eval_seed": ep.eval_seed,
+            "human": ep.human,
+            "episode": ep.episode,
+            "product": ep.product,
+            "return": ret,
+            "length": length,
+            "success": bool(info.get("is_success", False)),
+        }
+        for metric in card.secondary_metrics:
+            if metric not in record and metric in info:
+                record[metric] = info[metric]
+        records.append(record)
+    for env in envs.values():
+        env.close()
+    return records
+
+
+def _git_commit() -> str | None:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
+                             cwd=Path(__file__).resolve().parent, check=False)
+        return out.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def package_versions() -> dict[str, str]:
+    versions = {"hrc-bench": hrc_bench.__version__, "python": platform.python_version()}
+    for name in ("gymnasium", "numpy", "torch", "stable-baselines3", "minari", "scipy"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return versions
+
+
+def results_file(
+    records: list[dict[str, Any]],
+    *,
+    method: str,
+    task: str,
+    budget: str,
+    train_seeds: list[int],
+    hyperparameters: dict[str, Any] | None = None,
+    wall_time_s: float | None = None,
+    training: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """A results file (metadata plus episode records), as ``hrc-bench score`` and leaderboards read it."""
+    return {
+        "schema": RESULTS_SCHEMA,
+        "meta": {
+            "method": method,
+            "task": task,
+            "budget": budget,
+            "train_seeds": list(train_seeds),
+            "hyperparameters": hyperparameters or {},
+            "packages": package_versions(),
+            "commit": _git_commit(),
+            "command": " ".join(sys.argv),
+            "hardware": f"{platform.machine()} {platform.processor() or ''} ".strip() + f", {_cpus()} CPUs",
+            "wall_time_s": None if wall_time_s is None else round(wall_time_s, 3),
+            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        },
+        "records": records,
+        "training": training or {},
+    }
+
+
+def _cpus() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)

@@ -1,0 +1,354 @@
+"""Scores from episode records: IQM, stratified-bootstrap CIs, normalization, improvement probability.
+
+The metric functions are small and pure, over arrays of a stated shape, following rliable
+(Agarwal et al., 2021, "Deep RL at the Edge of the Statistical Precipice"): a score matrix has
+shape ``(n_runs, n_tasks)``, one row per independent run (a train seed), one column per task.
+
+:func:`summarize` turns per-episode records into one :class:`Summary` per policy (or per policy
+and human profile). The unit of aggregation is a *run*: one train seed of one policy, scored
+as the mean of the task's primary metric over that run's episodes. Episodes of one run are not
+independent samples of the method, runs are, so every CI resamples runs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy import stats
+
+if TYPE_CHECKING:
+    from hrc_bench.cards import TaskCard
+
+REQUIRED_KEYS: tuple[str, ...] = (
+    "task",
+    "task_version",
+    "protocol_revision",
+    "policy",
+    "train_seed",
+    "eval_seed",
+    "human",
+    "episode",
+    "return",
+    "length",
+    "success",
+)
+"""Keys every episode record has; any other key is a task metric."""
+
+Statistic = Callable[[np.ndarray], float]
+"""A function of a ``(n_runs, n_tasks)`` score matrix, e.g. :func:`iqm` or :func:`mean`."""
+
+
+def iqm(x: np.ndarray) -> float:
+    """Interquartile mean of all entries of ``x`` (any shape): the mean of the middle 50%."""
+    return float(stats.trim_mean(np.ravel(x), 0.25))
+
+
+def mean(x: np.ndarray) -> float:
+    """Mean of all entries of ``x`` (any shape)."""
+    return float(np.mean(x))
+
+
+def normalized(x: float | np.ndarray, random: float, expert: float) -> float | np.ndarray:
+    """``(x - random) / (expert - random)``: 0 is the random policy's score, 1 the expert's."""
+    if expert == random:
+        raise ValueError(f"normalization anchors must differ, got random = expert = {random}")
+    return (x - random) / (expert - random)
+
+
+def _as_matrix(scores: np.ndarray) -> np.ndarray:
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim == 1:  # one task
+        scores = scores[:, None]
+    if scores.ndim != 2 or scores.shape[0] == 0:
+        raise ValueError(f"scores must have shape (n_runs, n_tasks) with n_runs >= 1, got {scores.shape}")
+    return scores
+
+
+def stratified_bootstrap_ci(
+    scores: np.ndarray,
+    statistic: Statistic,
+    n_resamples: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile CI of ``statistic(scores)`` by rliable's stratified bootstrap.
+
+    Each resample draws ``n_runs`` runs with replacement independently within each task
+    (column), so every task keeps its number of runs. ``scores`` has shape
+    ``(n_runs, n_tasks)`` (a 1-D array is one task). Deterministic for a ``seed``; with one
+    run the interval collapses to the point estimate.
+    """
+    scores = _as_matrix(scores)
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    n_runs, n_tasks = scores.shape
+    if n_runs == 1:
+        point = float(statistic(scores))
+        return point, point
+    rng = np.random.default_rng(seed)
+    rows = rng.integers(0, n_runs, size=(n_resamples, n_runs, n_tasks))
+    resampled = np.take_along_axis(scores[None, :, :], rows, axis=1)
+    values = np.array([statistic(r) for r in resampled])
+    alpha = 1.0 - confidence
+    lo, hi = np.percentile(values, [100 * alpha / 2, 100 * (1 - alpha / 2)])
+    return float(lo), float(hi)
+
+
+def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
+    """rliable's P(X > Y): mean over tasks of ``P(x > y) + 0.5 P(x = y)`` for a random run of each.
+
+    ``x`` has shape ``(n_runs_x, n_tasks)``, ``y`` ``(n_runs_y, n_tasks)`` (1-D: one task). Per
+    task this is the Mann-Whitney U statistic of x over y divided by ``n_runs_x * n_runs_y``.
+    """
+    x, y = _as_matrix(x), _as_matrix(y)
+    if x.shape[1] != y.shape[1]:
+        raise ValueError(f"x and y must score the same tasks, got {x.shape[1]} and {y.shape[1]} columns")
+    greater = (x[:, None, :] > y[None, :, :]).mean(axis=(0, 1))
+    equal = (x[:, None, :] == y[None, :, :]).mean(axis=(0, 1))
+    return float(np.mean(greater + 0.5 * equal))
+
+
+def performance_profile(scores: np.ndarray, taus: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Fraction of runs with score > tau, for each tau, averaged over tasks; shape ``(len(taus),)``."""
+    scores = _as_matrix(scores)
+    taus = np.asarray(taus, dtype=float)
+    return (scores[None, :, :] > taus[:, None, None]).mean(axis=(1, 2))
+
+
+@dataclass(frozen=True)
+class Summary:
+    """The scores of one group of episode records (a policy, or a policy and a human profile).
+
+    Run-level statistics (mean, IQM, their CIs) are over per-run scores; ``success_rate`` and
+    ``secondary`` are means over runs of per-run means, so every run weighs the same.
+    """
+
+    task: str
+    group: tuple[tuple[str, Any], ...]
+    """The ``group_by`` keys and their values, e.g. ``(("policy", "dqfd"), ("human", "oracle"))``."""
+    method: str
+    """Display name; the policy id unless the caller replaces it (e.g. with ``meta.method``)."""
+    primary_metric: str
+    protocol_revision: int
+    n_runs: int
+    """Train seeds, or eval seeds for policies that are not trained."""
+    n_episodes: int
+    mean: float
+    mean_ci: tuple[float, float]
+    iqm: float
+    iqm_ci: tuple[float, float]
+    success_rate: float
+    secondary: tuple[tuple[str, float], ...]
+    """Mean of each secondary metric that every record of the group has, in card order."""
+    normalized_mean: float | None = None
+    normalized_iqm: float | None = None
+    normalized_iqm_ci: tuple[float, float] | None = None
+    budget: str = ""
+    source: str = ""
+    """The results file the records came from, if any."""
+
+    def get(self, key: str) -> Any:
+        """The value of a ``group_by`` key (``"policy"``, ``"human"``, ...), or None."""
+        return dict(self.group).get(key)
+
+
+def anchors(card: TaskCard | None) -> tuple[float, float] | None:
+    """The card's ``(random, expert)`` normalization scores, or None until both are measured numbers."""
+    if card is None:
+        return None
+    values = [card.normalization.get(k) for k in ("random", "expert")]
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+        return None
+    random, expert = float(values[0]), float(values[1])
+    return None if random == expert else (random, expert)
+
+
+def _is_metric(value: Any) -> bool:
+    return isinstance(value, int | float)  # bool is an int: success-like metrics average to rates
+
+
+def _secondary_names(records: Sequence[Mapping[str, Any]], card: TaskCard | None, primary: str) -> list[str]:
+    if card is not None:
+        names = list(card.secondary_metrics)
+    else:  # the task metrics of the records, then length
+        names = [k for k in records[0] if k not in REQUIRED_KEYS] + ["length"]
+    return [n for n in names if n not in ("success", primary) and all(_is_metric(r.get(n)) for r in records)]
+
+
+def _run_key(record: Mapping[str, Any]) -> tuple[str, int]:
+    # An untrained policy has no train seed: each eval seed is an independent run of it.
+    if record["train_seed"] is None:
+        return ("eval_seed", record["eval_seed"])
+    return ("train_seed", record["train_seed"])
+
+
+def _summarize_group(
+    records: list[Mapping[str, Any]],
+    group: tuple[tuple[str, Any], ...],
+    card: TaskCard | None,
+    n_resamples: int,
+    seed: int,
+) -> Summary:
+    primary = card.primary_metric if card is not None else "return"
+    for i, r in enumerate(records):
+        if not _is_metric(r.get(primary)):
+            raise ValueError(f"record {i} of group {dict(group)} has no numeric primary metric {primary!r}")
+    runs: dict[tuple[str, int], list[Mapping[str, Any]]] = {}
+    for r in records:
+        runs.setdefault(_run_key(r), []).append(r)
+    run_records = [runs[k] for k in sorted(runs)]
+
+    def per_run(metric: str) -> np.ndarray:
+        return np.array([np.mean([float(r[metric]) for r in rs]) for rs in run_records])
+
+    scores = per_run(primary)
+    iqm_value = iqm(scores)
+    iqm_ci = stratified_bootstrap_ci(scores, iqm, n_resamples, seed=seed)
+    summary = Summary(
+        task=records[0]["task"],
+        group=group,
+        method=str(dict(group).get("policy", records[0]["policy"])),
+        primary_metric=primary,
+        protocol_revision=records[0]["protocol_revision"],
+        n_runs=len(run_records),
+        n_episodes=len(records),
+        mean=mean(scores),
+        mean_ci=stratified_bootstrap_ci(scores, mean, n_resamples, seed=seed),
+        iqm=iqm_value,
+        iqm_ci=iqm_ci,
+        success_rate=float(np.mean(per_run("success"))),
+        secondary=tuple((m, float(np.mean(per_run(m)))) for m in _secondary_names(records, card, primary)),
+    )
+    span = anchors(card)
+    if span is None:
+        return summary
+    # Normalization is affine, so it commutes with the (symmetric) mean and IQM and maps CI ends.
+    lo, hi = sorted(float(normalized(v, *span)) for v in iqm_ci)
+    return replace(
+        summary,
+        normalized_mean=float(normalized(summary.mean, *span)),
+        normalized_iqm=float(normalized(iqm_value, *span)),
+        normalized_iqm_ci=(lo, hi),
+    )
+
+
+def summarize(
+    records: Iterable[Mapping[str, Any]],
+    card: TaskCard | None = None,
+    group_by: Sequence[str] = ("policy",),
+    n_resamples: int = 2000,
+    seed: int = 0,
+) -> list[Summary]:
+    """One :class:`Summary` per distinct value of the ``group_by`` keys, in sorted group order.
+
+    ``records`` are episode records of one task, version and protocol revision (scores across
+    protocols are not comparable). ``card`` gives the primary metric, the secondary metrics
+    and the normalization anchors; without one the primary metric is ``return``, the secondary
+    metrics are the records' task metrics and ``length``, and there is no normalized score.
+    ``group_by=("policy", "human")`` gives the per-human-profile breakdown.
+    """
+    records = list(records)
+    if not records:
+        raise ValueError("no episode records to summarize")
+    for key in ("task", "task_version", "protocol_revision"):
+        values = sorted({r[key] for r in records})
+        if len(values) > 1:
+            raise ValueError(f"records mix {key} values {values}; summarize one task protocol at a time")
+    if (
+        card is not None
+        and records[0]["task"] != card.id
+        and not any(v.id == records[0]["task"] for v in card.variants)
+    ):
+        raise ValueError(f"records are of {records[0]['task']!r} but the card is of {card.id!r}")
+    groups: dict[tuple[Any, ...], list[Mapping[str, Any]]] = {}
+    for r in records:
+        groups.setdefault(tuple(r[k] for k in group_by), []).append(r)
+    return [
+        _summarize_group(groups[values], tuple(zip(group_by, values, strict=True)), card, n_resamples, seed)
+        for values in sorted(groups, key=lambda vs: tuple(str(v) for v in vs))
+    ]
+
+
+def _fmt(x: float | None) -> str:
+    return "-" if x is None else f"{x:.2f}"
+
+
+def _fmt_ci(x: float, ci: tuple[float, float]) -> str:
+    return f"{x:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]"
+
+
+def table_rows(summaries: Sequence[Summary]) -> tuple[list[str], list[list[str]]]:
+    """The header and the formatted cells of :func:`format_table`, for callers that add columns."""
+    extra_keys = [k for k, _ in summaries[0].group if k != "policy"] if summaries else []
+    secondary: list[str] = []
+    for s in summaries:
+        secondary += [m for m, _ in s.secondary if m not in secondary]
+    primary = summaries[0].primary_metric if summaries else "return"
+    header = [
+        "method",
+        *extra_keys,
+        "budget",
+        "runs",
+        "episodes",
+        f"mean {primary} [95% CI]",
+        f"IQM {primary} [95% CI]",
+        "normalized IQM",
+        "success",
+        *secondary,
+    ]
+    rows = []
+    for s in summaries:
+        values = dict(s.secondary)
+        rows.append(
+            [
+                s.method,
+                *(str(s.get(k)) for k in extra_keys),
+                s.budget or "-",
+                str(s.n_runs),
+                str(s.n_episodes),
+                _fmt_ci(s.mean, s.mean_ci),
+                _fmt_ci(s.iqm, s.iqm_ci),
+                _fmt(s.normalized_iqm),
+                _fmt(s.success_rate),
+                *(_fmt(values.get(m)) for m in secondary),
+            ]
+        )
+    return header, rows
+
+
+def _is_number(cell: str) -> bool:
+    head = cell.split(" ", 1)[0]
+    try:
+        float(head)
+    except ValueError:
+        return head == "-"
+    return True
+
+
+def render_table(header: list[str], rows: list[list[str]], markdown: bool = True) -> str:
+    """A GitHub-markdown pipe table, or plain text with aligned columns."""
+    if markdown:
+
+        def line(cells: list[str]) -> str:
+            return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+        columns = list(zip(*rows, strict=True)) if rows else [() for _ in header]
+        rule = "|" + "|".join("---:" if all(map(_is_number, c)) and c else "---" for c in columns) + "|"
+        return "\n".join([line(header), rule, *(line(r) for r in rows)])
+    widths = [max(len(c) for c in column) for column in zip(header, *rows, strict=True)]
+    return "\n".join(
+        "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in [header, *rows]
+    )
+
+
+def format_table(summaries: Sequence[Summary], markdown: bool = True) -> str:
+    """A readable table of summaries, one row each, numbers to 2 decimals, in the given order.
+
+    Columns: method (and any ``group_by`` key besides policy, e.g. human), budget, runs,
+    episodes, mean [95% CI], IQM [95% CI], normalized IQM, success rate, secondary metrics.
+    """
+    return render_table(*table_rows(summaries), markdown=markdown)
