@@ -41,6 +41,9 @@ class Variant:
     id: str
     kwargs: dict[str, Any]
     summary: str = ""
+    train_humans: tuple[str, ...] | None = None
+    """Profiles for this variant (``None``: the task's); e.g. when its products differ."""
+    test_humans: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,13 @@ class TaskCard:
     def version(self) -> int:
         """The ``-vN`` of the task id."""
         return int(self.id.rsplit("-v", 1)[1])
+
+    def humans_for(self, env_id: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """(train, test) human profiles of the task or of one of its variants."""
+        for v in self.variants:
+            if v.id == env_id:
+                return v.train_humans or self.train_humans, v.test_humans or self.test_humans
+        return self.train_humans, self.test_humans
 
     def budget(self, name: str) -> Budget:
         if name not in self.budgets:
@@ -143,7 +153,16 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
     variants = []
     for i, v in enumerate(data.get("variants", [])):
         vw = f"{path} [[variants]] #{i}"
-        variants.append(Variant(_get(v, "id", str, vw), dict(_get(v, "kwargs", dict, vw)), v.get("summary", "")))
+        vh = v.get("humans", {})
+        variants.append(
+            Variant(
+                _get(v, "id", str, vw),
+                dict(_get(v, "kwargs", dict, vw)),
+                v.get("summary", ""),
+                _str_list(vh, "train", f"{vw} humans") if "train" in vh else None,
+                _str_list(vh, "test", f"{vw} humans") if "test" in vh else None,
+            )
+        )
     where_p = f"{path} [protocol]"
     card = TaskCard(
         path=path,

@@ -109,7 +109,11 @@ def evaluate(
     """
     card = load_card(card) if isinstance(card, str) else card
     env_id = env_id or card.id
-    plan = list(episodes(card, humans))
+    probe = gym.make(env_id)
+    products = getattr(probe.unwrapped, "products", None)  # a variant may have its own products
+    probe.close()
+    humans = card.humans_for(env_id)[1] if humans is None else humans
+    plan = list(episodes(card, humans, None if products is None else tuple(products)))
     envs: dict[str, gym.Env] = {}
     records = []
     for ep in tqdm(plan, desc=f"evaluate {policy_id}", disable=not progress, unit="ep"):

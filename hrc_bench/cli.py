@@ -1,0 +1,276 @@
+"""The ``hrc-bench`` command: list, describe, evaluate, train, datasets, anchors, score, leaderboard.
+
+Every command has ``--help``; bad input ends with one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit status 2."""
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-4"`` -> [0, 1, 2, 3, 4]; ``"0,2,5"`` -> [0, 2, 5]."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part.strip()[1:]:
+                lo, hi = part.split("-", 1)
+                if int(hi) < int(lo):
+                    raise ValueError
+                seeds.extend(range(int(lo), int(hi) + 1))
+            else:
+                seeds.append(int(part))
+    except ValueError:
+        raise UsageError(f"--seeds must look like '0-4' or '0,2,5', got {text!r}") from None
+    if len(set(seeds)) != len(seeds) or any(s < 0 for s in seeds):
+        raise UsageError(f"--seeds must be distinct non-negative integers, got {text!r}")
+    return seeds
+
+
+# -- commands ------------------------------------------------------------------------------------------------
+
+
+def cmd_list(args: argparse.Namespace) -> None:
+    from hrc_bench.cards import all_cards
+
+    for card in all_cards().values():
+        print(f"{card.id:<34} {card.summary}")
+        for v in card.variants:
+            print(f"  {v.id:<32} {v.summary}")
+
+
+def cmd_describe(args: argparse.Namespace) -> None:
+    import gymnasium as gym
+
+    from hrc_bench.cards import load_card
+
+    card = load_card(args.task)
+    env = gym.make(args.task)
+    print(f"{args.task}  (task card {Path(card.path).name}, protocol revision {card.revision})")
+    print(f"  {card.summary}")
+    print(f"  study: {card.study}")
+    print(f"  observation: {env.observation_space}")
+    print(f"  action: {env.action_space}")
+    print(f"  max_episode_steps: {card.max_episode_steps}")
+    print(f"  kwargs: {json.dumps(env.spec.kwargs)}")
+    print(f"  humans: train {list(card.train_humans)}, held-out test {list(card.test_humans)}")
+    print(f"  setting: {card.setting}; primary metric {card.primary_metric} (max {card.primary_max})")
+    print(f"  train seeds {list(card.train_seeds)}; eval seeds {list(card.eval_seeds)}; "
+          f"{card.episodes_per_product} episodes per product")
+    for name, budget in card.budgets.items():
+        print(f"  budget {name}: {budget.values}")
+    print(f"  normalization: {card.normalization}")
+    print(f"  study's numbers: {card.reference}")
+
+
+def load_policy(spec: str, env: Any, algo: str | None) -> Any:
+    """``builtin:NAME``, an SB3 model file (``--algo``), or ``module:callable`` mapping obs -> action."""
+    from hrc_bench.policies import builtin_policy
+    from hrc_bench.protocol import sb3_policy
+
+    if spec.startswith("builtin:"):
+        return builtin_policy(spec.split(":", 1)[1], env)
+    if spec.endswith(".zip"):
+        if not Path(spec).is_file():
+            raise UsageError(f"--policy {spec}: no such model file")
+        from hrc_bench.runs import algo_class
+
+        return sb3_policy(algo_class(algo or "dqfd").load(spec, device="cpu"))
+    if ":" in spec:
+        module, name = spec.split(":", 1)
+        try:
+            obj = getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError) as e:
+            raise UsageError(f"--policy {spec}: cannot import it ({e})") from None
+        return obj(env) if isinstance(obj, type) else obj
+    raise UsageError(f"--policy must be builtin:random|builtin:expert, a model .zip, or module:callable; got {spec!r}")
+
+
+def cmd_evaluate(args: argparse.Namespace) -> None:
+    import gymnasium as gym
+
+    from hrc_bench.cards import load_card
+    from hrc_bench.io import atomic_write_json
+    from hrc_bench.protocol import evaluate, results_file
+
+    card = load_card(args.task)
+    env = gym.make(args.task)
+    policy = load_policy(args.policy, env, args.algo)
+    method = args.method or args.policy
+    start = time.perf_counter()
+    records = evaluate(policy, card, policy_id=method, train_seed=args.train_seed, env_id=args.task, progress=True)
+    results = results_file(records, method=method, task=args.task, budget=args.budget,
+                           train_seeds=[] if args.train_seed is None else [args.train_seed],
+                           wall_time_s=time.perf_counter() - start)
+    if args.out:
+        atomic_write_json(args.out, results)
+        print(f"wrote {len(records)} episode records to {args.out}")
+    from hrc_bench.scoring import format_table, summarize
+
+    print(format_table(summarize(records, card)))
+
+
+def cmd_train(args: argparse.Namespace) -> None:
+    from hrc_bench.runs import train_and_evaluate
+
+    path = train_and_evaluate(algo=args.algo, task=args.task, seeds=parse_seeds(args.seeds), budget=args.budget,
+                              out=Path(args.out), human=args.human, progress=not args.no_progress)
+    print(f"wrote {path}")
+
+
+def cmd_datasets(args: argparse.Namespace) -> None:
+    from hrc_bench import datasets
+
+    tiers = list(datasets.TIERS) if args.tier == "all" else [args.tier]
+    for tier in tiers:
+        if args.action == "build":
+            try:
+                path = datasets.build(args.task, tier, overwrite=args.overwrite)
+            except FileExistsError as e:
+                if args.overwrite:
+                    raise
+                print(f"{datasets.dataset_id(args.task, tier)}: already built ({e.args[0].split(' at ')[1].split(';')[0]})")
+                continue
+            print(f"built {datasets.dataset_id(args.task, tier)} at {path}")
+        else:
+            n = datasets.verify(args.task, tier)
+            print(f"{datasets.dataset_id(args.task, tier)}: {n} episodes, identical to a fresh build")
+
+
+def cmd_anchors(args: argparse.Namespace) -> None:
+    from hrc_bench.anchors import measure_anchors, write_anchors
+    from hrc_bench.cards import load_card
+
+    card = load_card(args.task)
+    values = measure_anchors(card)
+    for name, value in values.items():
+        print(f"{card.id} {name}: {value:.4f}")
+    if args.write:
+        write_anchors(card, values)
+        print(f"wrote the anchors into {card.path}")
+
+
+def cmd_score(args: argparse.Namespace) -> None:
+    from hrc_bench.leaderboard import score_files
+
+    print(score_files(args.files, by_human=args.by_human))
+
+
+def cmd_leaderboard(args: argparse.Namespace) -> None:
+    from hrc_bench.leaderboard import build_leaderboard
+
+    paths = build_leaderboard(args.submissions, args.out)
+    for p in paths:
+        print(f"wrote {p}")
+    if args.print:
+        for p in paths:
+            if p.suffix == ".md":
+                print()
+                print(p.read_text(encoding="utf-8"))
+
+
+# -- parser --------------------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from hrc_bench import __version__
+
+    parser = argparse.ArgumentParser(prog="hrc-bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"hrc-bench {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("list", help="list the registered tasks")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("describe", help="print a task's spaces, humans and protocol")
+    p.add_argument("task")
+    p.set_defaults(func=cmd_describe)
+
+    p = sub.add_parser("evaluate", help="evaluate a policy under a task's protocol and write a results file")
+    p.add_argument("--task", required=True)
+    p.add_argument("--policy", required=True, help="builtin:random, builtin:expert, MODEL.zip, or module:callable")
+    p.add_argument("--algo", default=None, help="algorithm of a MODEL.zip (dqfd, dqn); default dqfd")
+    p.add_argument("--method", default=None, help="method name for the results file (default: the policy)")
+    p.add_argument("--train-seed", type=int, default=None)
+    p.add_argument("--budget", default="none", help="training budget the policy had (smoke, full, none)")
+    p.add_argument("--out", default=None, help="results file to write (JSON)")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("train", help="train and evaluate a reference baseline (as baselines/*.py do)")
+    p.add_argument("--algo", required=True, choices=["dqfd", "dqn"])
+    p.add_argument("--task", required=True)
+    p.add_argument("--seeds", default="0-4")
+    p.add_argument("--budget", default="smoke", choices=["smoke", "full"])
+    p.add_argument("--human", default=None, help="training human profile (default: the card's first train profile)")
+    p.add_argument("--out", default="runs")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("datasets", help="build or verify a task's demonstration datasets (Minari)")
+    p.add_argument("action", choices=["build", "verify"])
+    p.add_argument("--task", required=True)
+    p.add_argument("--tier", default="all", help="expert, non-expert, or all (default)")
+    p.add_argument("--overwrite", action="store_true", help="rebuild datasets that exist")
+    p.set_defaults(func=cmd_datasets)
+
+    p = sub.add_parser("anchors", help="measure the normalization anchors (random and expert) of a task")
+    p.add_argument("task")
+    p.add_argument("--write", action="store_true", help="write them into the task card")
+    p.set_defaults(func=cmd_anchors)
+
+    p = sub.add_parser("score", help="mean and IQM with 95%% bootstrap CIs from results files")
+    p.add_argument("files", nargs="+")
+    p.add_argument("--by-human", action="store_true", help="also break down by human profile")
+    p.set_defaults(func=cmd_score)
+
+    p = sub.add_parser("leaderboard", help="regenerate the leaderboard tables from submissions")
+    p.add_argument("action", choices=["build"])
+    p.add_argument("--submissions", default="leaderboards/submissions")
+    p.add_argument("--out", default="leaderboards")
+    p.add_argument("--print", action="store_true", help="print the tables after writing them")
+    p.set_defaults(func=cmd_leaderboard)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from hrc_bench.cards import CardError
+
+    user_errors: tuple[type[BaseException], ...] = (UsageError, CardError, FileNotFoundError, FileExistsError)
+    try:
+        from hrc_bench.leaderboard import ResultsError
+
+        user_errors += (ResultsError,)
+    except ImportError:
+        pass
+    try:
+        args.func(args)
+    except user_errors as e:
+        print(f"hrc-bench {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except ValueError as e:
+        # Env and profile construction report bad kwargs or names as ValueError with one line.
+        print(f"hrc-bench {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted; runs resume from their last checkpoint", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""Task cards: the shipped ones are valid and consistent; malformed ones fail with a clear line."""
+
+from __future__ import annotations
+
+import tomllib
+
+import gymnasium as gym
+import pytest
+
+import hrc_bench  # noqa: F401
+from hrc_bench.anchors import measure_anchors
+from hrc_bench.cards import CardError, all_cards, cards_dir, load_card, load_card_file, parse_card
+
+
+def card_data():
+    return tomllib.loads((cards_dir() / "letter_assembly.toml").read_text())
+
+
+def test_shipped_cards_register_and_make():
+    for card in all_cards().values():
+        env = gym.make(card.id)
+        assert env.spec.max_episode_steps == card.max_episode_steps
+        for v in card.variants:
+            gym.make(v.id)
+
+
+def test_letter_assembly_protocol_numbers():
+    card = load_card("HRC/LetterAssembly-v0")
+    assert card.budget("full")["episodes"] == 150 and card.budget("full")["demonstrations"] == 3
+    assert card.primary_metric == "return" and card.primary_max == 7.0
+    assert not set(card.train_seeds) & set(card.eval_seeds)
+    assert card.version == 0 and card.reference["dqfd_converged_by_episode"] == 100
+
+
+def test_anchors_in_the_card_match_a_fresh_measurement():
+    card = load_card("HRC/LetterAssembly-v0")
+    assert measure_anchors(card) == {k: card.normalization[k] for k in ("random", "expert")}
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (lambda d: d.pop("task"), r"missing key 'task'"),
+        (lambda d: d.update(schema=99), r"schema 99 is not supported"),
+        (lambda d: d["task"].update(id="LetterAssembly"), r"id must look like 'HRC/Name-vN'"),
+        (lambda d: d["protocol"].update(eval_seeds=[0, 1000]), r"eval_seeds must be disjoint from train_seeds"),
+        (lambda d: d["protocol"].update(train_seeds="0-4"), r"'train_seeds' must be list"),
+        (lambda d: d["humans"].update(test=["oracle"], train=["oracle"]), r"held out from train"),
+        (lambda d: d["protocol"]["budgets"].pop("smoke"), r"missing the 'smoke' tier"),
+        (lambda d: d["protocol"]["budgets"]["full"].update(episodes=-3), r"non-negative integers"),
+        (lambda d: d["task"].update(max_episode_steps="50"), r"'max_episode_steps' must be int"),
+    ],
+)
+def test_malformed_card_clear_error(edit, match):
+    data = card_data()
+    edit(data)
+    with pytest.raises(CardError, match=match):
+        parse_card(data, "bad.toml")
+
+
+def test_card_file_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("schema = [1,\n")
+    with pytest.raises(CardError, match=r"bad.toml: not valid TOML"):
+        load_card_file(bad)
+    with pytest.raises(CardError, match=r"does not exist"):
+        load_card_file(tmp_path / "none.toml")
+
+
+def test_unknown_task_lists_known():
+    with pytest.raises(CardError, match=r"unknown task 'HRC/Nope-v0'; known tasks: HRC/LetterAssembly-v0"):
+        load_card("HRC/Nope-v0")
+    assert load_card("HRC/LetterAssemblyAmbiguous-v0").id == "HRC/LetterAssembly-v0"

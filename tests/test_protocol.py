@@ -1,0 +1,62 @@
+"""protocol.evaluate: the plan of episodes, records, common random numbers."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+import hrc_bench  # noqa: F401
+from hrc_bench import protocol
+from hrc_bench.cards import load_card
+from hrc_bench.policies import ExpertPolicy, RandomPolicy
+
+REQUIRED = {"task", "task_version", "protocol_revision", "policy", "train_seed", "eval_seed", "human",
+            "episode", "return", "length", "success"}
+
+
+def test_plan_covers_seeds_humans_products():
+    card = load_card("HRC/LetterAssembly-v0")
+    plan = list(protocol.episodes(card))
+    n = len(card.eval_seeds) * len(card.test_humans) * 3 * card.episodes_per_product
+    assert len(plan) == n
+    assert len({(e.eval_seed, e.episode) for e in plan}) == n
+    assert len({e.reset_seed for e in plan}) == n
+
+
+def test_expert_records():
+    card = load_card("HRC/LetterAssembly-v0")
+    records = protocol.evaluate(ExpertPolicy(), card, policy_id="expert")
+    assert all(REQUIRED <= set(r) for r in records)
+    json.dumps(records, allow_nan=False)
+    by_human = {h: [r for r in records if r["human"] == h] for h in card.test_humans}
+    assert all(r["return"] == 7 and r["success"] for r in by_human["impatient-2"])
+    # a person who errs 10% of the time rejects some right parts
+    assert 0 < np.mean([r["rejections"] for r in by_human["mistake-0.1"]]) < 2
+
+
+def test_evaluation_is_reproducible_and_uses_common_random_numbers():
+    card = load_card("HRC/LetterAssembly-v0")
+    env_space = __import__("gymnasium").make(card.id).action_space
+    r1 = protocol.evaluate(RandomPolicy(env_space), card, policy_id="random")
+    r2 = protocol.evaluate(RandomPolicy(env_space), card, policy_id="random")
+    assert r1 == r2
+    # the person's mistakes depend on the seed only, not on the policy: the expert meets the same
+    # mistakes in the same episodes whichever policy ran before
+    e1 = protocol.evaluate(ExpertPolicy(), card, policy_id="expert", humans=("mistake-0.1",))
+    e2 = protocol.evaluate(ExpertPolicy(), card, policy_id="expert", humans=("mistake-0.1",))
+    assert [r["return"] for r in e1] == [r["return"] for r in e2]
+
+
+def test_variant_evaluates_its_own_products():
+    card = load_card("HRC/LetterAssemblyAmbiguous-v0")
+    records = protocol.evaluate(ExpertPolicy(), card, policy_id="expert", env_id="HRC/LetterAssemblyAmbiguous-v0")
+    assert {r["product"] for r in records} == {"PAINTERS", "PAINTING", "PARTINGS"}
+    assert all(r["task"] == "HRC/LetterAssemblyAmbiguous-v0" for r in records)
+
+
+def test_results_file_metadata():
+    res = protocol.results_file([], method="m", task="HRC/LetterAssembly-v0", budget="smoke", train_seeds=[0])
+    assert res["schema"] == protocol.RESULTS_SCHEMA
+    assert {"method", "packages", "commit", "command", "hardware", "wall_time_s", "created"} <= set(res["meta"])
+    assert res["meta"]["packages"]["hrc-bench"] == hrc_bench.__version__
