@@ -248,3 +248,30 @@ def test_vector_env_truncates_at_time_limit():
         assert not tr.any() and not te.any()
     _, _, te, tr, _ = venv.step(x)
     assert tr.all()
+
+
+def test_vector_env_dead_end_and_impatience():
+    venv = gym.make_vec("HRC/LetterAssembly-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        products=["ABA"], blocks="AAB", human="mistake-1.0")
+    venv.reset(seed=0)
+    _, r, te, _, _ = venv.step(np.array([1, 1]))
+    assert (r == 1).all() and te.all()
+    venv = gym.make_vec("HRC/LetterAssembly-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        human="impatient-2")
+    venv.reset(seed=0)
+    x = np.full(2, "ABCEFHIMNOORSTX".index("X"))
+    venv.step(x)
+    obs, r, _, _, _ = venv.step(x)
+    assert (r == -1).all() and (obs.sum(axis=(1, 2)) == 2).all()
+
+
+def test_vector_env_mistake_rate():
+    venv = gym.make_vec("HRC/LetterAssembly-v0", num_envs=2000, vectorization_mode="vector_entry_point",
+                        human="mistake-0.1")
+    venv.reset(seed=0)
+    u = venv.unwrapped
+    needed = u._product_letters[u._product, u._length]
+    match = (~u._used) & (u._block_letter[None, :] == needed[:, None])
+    _, r, _, _, _ = venv.step(match.argmax(axis=1))
+    rejected = (r == -1).mean()
+    assert abs(rejected - 0.1) < 4 * np.sqrt(0.09 / 2000)

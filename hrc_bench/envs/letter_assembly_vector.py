@@ -64,7 +64,7 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
         self._length = np.zeros(n, np.int64)
         self._product = np.zeros(n, np.int64)
         self._in_a_row = np.zeros(n, np.int64)
-        self._rejections = np.zeros(n, np.int64)
+        self._flawed = np.zeros(n, bool)
         self._steps = np.zeros(n, np.int64)
         self._autoreset = np.zeros(n, bool)
         self._rows = np.arange(n)
@@ -88,7 +88,7 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
         self._used[rows] = False
         self._length[rows] = 0
         self._in_a_row[rows] = 0
-        self._rejections[rows] = 0
+        self._flawed[rows] = False
         self._steps[rows] = 0
         first, _ = self._first_free(rows, self._product_letters[self._product[rows], 0])
         self._place(rows, first)
@@ -111,36 +111,40 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
         if actions.min() < 0 or actions.max() >= self.n_blocks:
             raise ValueError(f"actions must be block indices in [0, {self.n_blocks}), got {actions.min()}..{actions.max()}")
         rows = self._rows
-        rewards = np.zeros(self.num_envs, np.float64)
-        done_before = self._autoreset.copy()
+        done_before = self._autoreset
         live = ~done_before
 
-        invalid = self._used[rows, actions] & live
-        valid = ~self._used[rows, actions] & live
+        used = self._used[rows, actions]
+        invalid = used & live
+        valid = ~used & live
         needed = self._product_letters[self._product, np.minimum(self._length, self.max_len - 1)]
         right = self._block_letter[actions] == needed
-        mistake = self._human_rng.random(self.num_envs) < self.profile.mistake_rate
-        accepted = valid & (right != mistake)
+        if self.profile.mistake_rate > 0:
+            mistake = self._human_rng.random(self.num_envs) < self.profile.mistake_rate
+            accepted = valid & (right != mistake)
+            # a wrong part accepted by mistake can leave no block for a later letter (a dead end)
+            self._flawed |= accepted & ~right
+        else:
+            accepted = valid & right
         rejected = valid & ~accepted
-        rewards[invalid] = -1.0
-        rewards[accepted] = 1.0
-        rewards[rejected] = -1.0
+        rewards = accepted.astype(np.float64) - invalid - rejected
 
         self._place(rows[accepted], actions[accepted])
         self._in_a_row[accepted] = 0
-        self._in_a_row[rejected] += 1
-        self._rejections[rejected] += 1
+        self._in_a_row += rejected
         if self.profile.impatience is not None:
             fetch_rows = rows[rejected & (self._in_a_row >= self.profile.impatience)]
             own, has = self._first_free(fetch_rows, needed[fetch_rows])
             self._place(fetch_rows[has], own[has])
             self._in_a_row[fetch_rows[has]] = 0
 
-        self._steps[live] += 1
-        complete = self._length == self._product_len[self._product]
-        next_letter = self._product_letters[self._product, np.minimum(self._length, self.max_len - 1)]
-        _, has_next = self._first_free(rows, next_letter)
-        terminated = live & (complete | ~has_next)
+        self._steps += live
+        terminated = live & (self._length == self._product_len[self._product])
+        flawed = rows[self._flawed & ~terminated]
+        if flawed.size:
+            next_letter = self._product_letters[self._product[flawed], self._length[flawed]]
+            _, has_next = self._first_free(flawed, next_letter)
+            terminated[flawed[~has_next]] = True
         truncated = live & ~terminated & (self._steps >= self.max_episode_steps)
 
         self._reset_rows(rows[done_before])
