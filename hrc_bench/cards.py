@@ -89,7 +89,9 @@ class TaskCard:
 
     def budget(self, name: str) -> Budget:
         if name not in self.budgets:
-            raise CardError(f"unknown budget {name!r} for {self.id}; the task card has {sorted(self.budgets)}")
+            raise CardError(
+                f"unknown budget {name!r} for {self.id}; the task card has {sorted(self.budgets)}"
+            )
         return self.budgets[name]
 
 
@@ -108,7 +110,7 @@ def _get(table: dict[str, Any], key: str, kind: type | tuple[type, ...], where: 
     if key not in table:
         raise CardError(f"{where}: missing key {key!r}")
     value = table[key]
-    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+    if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
         names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
         raise CardError(f"{where}: {key!r} must be {names}, got {value!r}")
     return value
@@ -131,7 +133,9 @@ def _str_list(table: dict[str, Any], key: str, where: str) -> tuple[str, ...]:
 def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
     """Validate the parsed TOML of a task card."""
     if _get(data, "schema", int, path) != SCHEMA:
-        raise CardError(f"{path}: schema {data['schema']} is not supported; this hrc-bench reads schema {SCHEMA}")
+        raise CardError(
+            f"{path}: schema {data['schema']} is not supported; this hrc-bench reads schema {SCHEMA}"
+        )
     task = _get(data, "task", dict, path)
     humans = _get(data, "humans", dict, path)
     protocol = _get(data, "protocol", dict, path)
@@ -145,7 +149,9 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         if not isinstance(values, dict) or not all(
             isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in values.values()
         ):
-            raise CardError(f"{path} [protocol.budgets.{name}]: values must be non-negative integers, got {values!r}")
+            raise CardError(
+                f"{path} [protocol.budgets.{name}]: values must be non-negative integers, got {values!r}"
+            )
         budgets[name] = Budget(name, dict(values))
     for tier in ("smoke", "full"):
         if tier not in budgets:
@@ -191,11 +197,15 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         vector_entry_point=task.get("vector_entry_point"),
     )
     if set(card.train_seeds) & set(card.eval_seeds):
-        raise CardError(f"{where_p}: eval_seeds must be disjoint from train_seeds; both have "
-                        f"{sorted(set(card.train_seeds) & set(card.eval_seeds))}")
+        raise CardError(
+            f"{where_p}: eval_seeds must be disjoint from train_seeds; both have "
+            f"{sorted(set(card.train_seeds) & set(card.eval_seeds))}"
+        )
     if set(card.train_humans) & set(card.test_humans):
-        raise CardError(f"{path} [humans]: test profiles must be held out from train; both have "
-                        f"{sorted(set(card.train_humans) & set(card.test_humans))}")
+        raise CardError(
+            f"{path} [humans]: test profiles must be held out from train; both have "
+            f"{sorted(set(card.train_humans) & set(card.test_humans))}"
+        )
     if card.max_episode_steps < 1 or card.episodes_per_product < 1:
         raise CardError(f"{path}: max_episode_steps and episodes_per_product must be positive")
     return card

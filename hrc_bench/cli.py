@@ -68,8 +68,10 @@ def cmd_describe(args: argparse.Namespace) -> None:
     print(f"  kwargs: {json.dumps(env.spec.kwargs)}")
     print(f"  humans: train {list(card.train_humans)}, held-out test {list(card.test_humans)}")
     print(f"  setting: {card.setting}; primary metric {card.primary_metric} (max {card.primary_max})")
-    print(f"  train seeds {list(card.train_seeds)}; eval seeds {list(card.eval_seeds)}; "
-          f"{card.episodes_per_product} episodes per product")
+    print(
+        f"  train seeds {list(card.train_seeds)}; eval seeds {list(card.eval_seeds)}; "
+        f"{card.episodes_per_product} episodes per product"
+    )
     for name, budget in card.budgets.items():
         print(f"  budget {name}: {budget.values}")
     print(f"  normalization: {card.normalization}")
@@ -96,7 +98,9 @@ def load_policy(spec: str, env: Any, algo: str | None) -> Any:
         except (ImportError, AttributeError) as e:
             raise UsageError(f"--policy {spec}: cannot import it ({e})") from None
         return obj(env) if isinstance(obj, type) else obj
-    raise UsageError(f"--policy must be builtin:random|builtin:expert, a model .zip, or module:callable; got {spec!r}")
+    raise UsageError(
+        f"--policy must be builtin:random|builtin:expert, a model .zip, or module:callable; got {spec!r}"
+    )
 
 
 def cmd_evaluate(args: argparse.Namespace) -> None:
@@ -111,10 +115,17 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     policy = load_policy(args.policy, env, args.algo)
     method = args.method or args.policy
     start = time.perf_counter()
-    records = evaluate(policy, card, policy_id=method, train_seed=args.train_seed, env_id=args.task, progress=True)
-    results = results_file(records, method=method, task=args.task, budget=args.budget,
-                           train_seeds=[] if args.train_seed is None else [args.train_seed],
-                           wall_time_s=time.perf_counter() - start)
+    records = evaluate(
+        policy, card, policy_id=method, train_seed=args.train_seed, env_id=args.task, progress=True
+    )
+    results = results_file(
+        records,
+        method=method,
+        task=args.task,
+        budget=args.budget,
+        train_seeds=[] if args.train_seed is None else [args.train_seed],
+        wall_time_s=time.perf_counter() - start,
+    )
     if args.out:
         atomic_write_json(args.out, results)
         print(f"wrote {len(records)} episode records to {args.out}")
@@ -126,8 +137,15 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
 def cmd_train(args: argparse.Namespace) -> None:
     from hrc_bench.runs import train_and_evaluate
 
-    path = train_and_evaluate(algo=args.algo, task=args.task, seeds=parse_seeds(args.seeds), budget=args.budget,
-                              out=Path(args.out), human=args.human, progress=not args.no_progress)
+    path = train_and_evaluate(
+        algo=args.algo,
+        task=args.task,
+        seeds=parse_seeds(args.seeds),
+        budget=args.budget,
+        out=Path(args.out),
+        human=args.human,
+        progress=not args.no_progress,
+    )
     print(f"wrote {path}")
 
 
@@ -142,7 +160,9 @@ def cmd_datasets(args: argparse.Namespace) -> None:
             except FileExistsError as e:
                 if args.overwrite:
                     raise
-                print(f"{datasets.dataset_id(args.task, tier)}: already built ({e.args[0].split(' at ')[1].split(';')[0]})")
+                print(
+                    f"{datasets.dataset_id(args.task, tier)}: already built ({e.args[0].split(' at ')[1].split(';')[0]})"
+                )
                 continue
             print(f"built {datasets.dataset_id(args.task, tier)} at {path}")
         else:
@@ -201,7 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="evaluate a policy under a task's protocol and write a results file")
     p.add_argument("--task", required=True)
-    p.add_argument("--policy", required=True, help="builtin:random, builtin:expert, MODEL.zip, or module:callable")
+    p.add_argument(
+        "--policy", required=True, help="builtin:random, builtin:expert, MODEL.zip, or module:callable"
+    )
     p.add_argument("--algo", default=None, help="algorithm of a MODEL.zip (dqfd, dqn); default dqfd")
     p.add_argument("--method", default=None, help="method name for the results file (default: the policy)")
     p.add_argument("--train-seed", type=int, default=None)
@@ -214,7 +236,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", required=True)
     p.add_argument("--seeds", default="0-4")
     p.add_argument("--budget", default="smoke", choices=["smoke", "full"])
-    p.add_argument("--human", default=None, help="training human profile (default: the card's first train profile)")
+    p.add_argument(
+        "--human", default=None, help="training human profile (default: the card's first train profile)"
+    )
     p.add_argument("--out", default="runs")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_train)

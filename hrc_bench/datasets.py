@@ -44,7 +44,9 @@ class Tier:
 
 TIERS = {
     "expert": Tier("expert", 0.0, "an expert demonstrator who always hands over the part the person needs"),
-    "non-expert": Tier("non-expert", 0.2, "a non-expert demonstrator who picks a wrong free block 20% of the time"),
+    "non-expert": Tier(
+        "non-expert", 0.2, "a non-expert demonstrator who picks a wrong free block 20% of the time"
+    ),
 }
 
 
@@ -75,7 +77,9 @@ def _episode_buffers(task_id: str, tier: str) -> list[Any]:
     env = gym.make(task_id, human=card.demonstrator)
     products = list(env.unwrapped.products)
     n = card.budget("full")["demonstrations"]
-    demonstrator: Any = ExpertPolicy() if TIERS[tier].error_rate == 0 else NoisyDemonstrator(TIERS[tier].error_rate)
+    demonstrator: Any = (
+        ExpertPolicy() if TIERS[tier].error_rate == 0 else NoisyDemonstrator(TIERS[tier].error_rate)
+    )
     buffers = []
     for i in range(n):
         seed = DEMO_SEED + i
@@ -181,7 +185,9 @@ def verify(task_id: str, tier: str = "expert") -> int:
     fresh = _episode_buffers(task_id, tier)
     stored = list(dataset.iterate_episodes())
     if len(stored) != len(fresh):
-        raise ValueError(f"dataset {dataset_id(task_id, tier)} has {len(stored)} episodes, a fresh build {len(fresh)}")
+        raise ValueError(
+            f"dataset {dataset_id(task_id, tier)} has {len(stored)} episodes, a fresh build {len(fresh)}"
+        )
     for ep, buf in zip(stored, fresh, strict=True):
         same = (
             np.array_equal(ep.observations, buf.observations)

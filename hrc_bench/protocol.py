@@ -10,6 +10,7 @@ same human noise (common random numbers).
 
 from __future__ import annotations
 
+import contextlib
 import platform
 import subprocess
 import sys
@@ -49,8 +50,11 @@ class EvalEpisode:
         return episode_seed(self.eval_seed, self.episode)
 
 
-def episodes(card: TaskCard, humans: tuple[str, ...] | None = None, products: tuple[str, ...] | None = None,
-             ) -> Iterator[EvalEpisode]:
+def episodes(
+    card: TaskCard,
+    humans: tuple[str, ...] | None = None,
+    products: tuple[str, ...] | None = None,
+) -> Iterator[EvalEpisode]:
     """The protocol's evaluation episodes: every eval seed x test human x product x repeat."""
     humans = card.test_humans if humans is None else humans
     if products is None:
@@ -75,8 +79,12 @@ def sb3_policy(model: Any) -> Callable[[Any], Any]:
     return act
 
 
-def run_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any] | None = None,
-                ) -> tuple[float, int, dict[str, Any], list[int]]:
+def run_episode(
+    env: gym.Env,
+    policy: Any,
+    seed: int,
+    options: dict[str, Any] | None = None,
+) -> tuple[float, int, dict[str, Any], list[int]]:
     """One episode: (return, length, last info, actions)."""
     if hasattr(policy, "reset"):
         policy.reset(seed)
@@ -146,8 +154,14 @@ def evaluate(
 
 def _git_commit() -> str | None:
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
-                             cwd=Path(__file__).resolve().parent, check=False)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            cwd=Path(__file__).resolve().parent,
+            check=False,
+        )
         return out.stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
         return None
@@ -156,10 +170,8 @@ def _git_commit() -> str | None:
 def package_versions() -> dict[str, str]:
     versions = {"hrc-bench": hrc_bench.__version__, "python": platform.python_version()}
     for name in ("gymnasium", "numpy", "torch", "stable-baselines3", "minari", "scipy"):
-        try:
+        with contextlib.suppress(metadata.PackageNotFoundError):
             versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            pass
     return versions
 
 

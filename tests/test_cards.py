@@ -43,7 +43,10 @@ def test_anchors_in_the_card_match_a_fresh_measurement():
         (lambda d: d.pop("task"), r"missing key 'task'"),
         (lambda d: d.update(schema=99), r"schema 99 is not supported"),
         (lambda d: d["task"].update(id="LetterAssembly"), r"id must look like 'HRC/Name-vN'"),
-        (lambda d: d["protocol"].update(eval_seeds=[0, 1000]), r"eval_seeds must be disjoint from train_seeds"),
+        (
+            lambda d: d["protocol"].update(eval_seeds=[0, 1000]),
+            r"eval_seeds must be disjoint from train_seeds",
+        ),
         (lambda d: d["protocol"].update(train_seeds="0-4"), r"'train_seeds' must be list"),
         (lambda d: d["humans"].update(test=["oracle"], train=["oracle"]), r"held out from train"),
         (lambda d: d["protocol"]["budgets"].pop("smoke"), r"missing the 'smoke' tier"),

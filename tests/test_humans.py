@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench.humans import OracleAcceptor, OracleAcceptorProfile, get_profile, profile_names
 from hrc_bench.cards import load_card
+from hrc_bench.humans import OracleAcceptor, OracleAcceptorProfile, get_profile, profile_names
 from hrc_bench.policies import next_block
 
 
@@ -29,7 +29,11 @@ def test_mistake_rate_in_the_env(rate):
         if rng.random() < 0.5:
             action, right = next_block(u), True
         else:
-            free = [i for i, used in enumerate(u._used) if not used and u.blocks[i] != u._product[len(u._assembly)]]
+            free = [
+                i
+                for i, used in enumerate(u._used)
+                if not used and u.blocks[i] != u._product[len(u._assembly)]
+            ]
             action, right = free[rng.integers(len(free))], False
         _, _, te, tr, info = env.step(np.int64(action))
         if right:
@@ -51,8 +55,10 @@ def test_oracle_never_errs():
     assert all(human.respond("B", "A", rng) == (False, False) for _ in range(1000))
 
 
-@pytest.mark.parametrize(("name", "product", "p"), [("prefers-robotics", "ROBOTICS", 0.8),
-                                                    ("prefers-infotech-0.6", "INFOTECH", 0.6)])
+@pytest.mark.parametrize(
+    ("name", "product", "p"),
+    [("prefers-robotics", "ROBOTICS", 0.8), ("prefers-infotech-0.6", "INFOTECH", 0.6)],
+)
 def test_preference_frequency(name, product, p):
     env = gym.make("HRC/LetterAssembly-v0", human=name)
     env.reset(seed=0)

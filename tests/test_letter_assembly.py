@@ -129,7 +129,7 @@ def test_time_limit_truncates():
     env = gym.make("HRC/LetterAssembly-v0")
     env.reset(seed=0)
     x = np.int64(env.unwrapped.blocks.index("X"))
-    for t in range(50):
+    for _t in range(50):
         _, _, te, tr, _ = env.step(x)
         assert not te
     assert tr
@@ -251,13 +251,20 @@ def test_vector_env_truncates_at_time_limit():
 
 
 def test_vector_env_dead_end_and_impatience():
-    venv = gym.make_vec("HRC/LetterAssembly-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                        products=["ABA"], blocks="AAB", human="mistake-1.0")
+    venv = gym.make_vec(
+        "HRC/LetterAssembly-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        products=["ABA"],
+        blocks="AAB",
+        human="mistake-1.0",
+    )
     venv.reset(seed=0)
     _, r, te, _, _ = venv.step(np.array([1, 1]))
     assert (r == 1).all() and te.all()
-    venv = gym.make_vec("HRC/LetterAssembly-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                        human="impatient-2")
+    venv = gym.make_vec(
+        "HRC/LetterAssembly-v0", num_envs=2, vectorization_mode="vector_entry_point", human="impatient-2"
+    )
     venv.reset(seed=0)
     x = np.full(2, "ABCEFHIMNOORSTX".index("X"))
     venv.step(x)
@@ -266,8 +273,9 @@ def test_vector_env_dead_end_and_impatience():
 
 
 def test_vector_env_mistake_rate():
-    venv = gym.make_vec("HRC/LetterAssembly-v0", num_envs=2000, vectorization_mode="vector_entry_point",
-                        human="mistake-0.1")
+    venv = gym.make_vec(
+        "HRC/LetterAssembly-v0", num_envs=2000, vectorization_mode="vector_entry_point", human="mistake-0.1"
+    )
     venv.reset(seed=0)
     u = venv.unwrapped
     needed = u._product_letters[u._product, u._length]

@@ -6,13 +6,24 @@ import json
 
 import numpy as np
 
-import hrc_bench  # noqa: F401
+import hrc_bench
 from hrc_bench import protocol
 from hrc_bench.cards import load_card
 from hrc_bench.policies import ExpertPolicy, RandomPolicy
 
-REQUIRED = {"task", "task_version", "protocol_revision", "policy", "train_seed", "eval_seed", "human",
-            "episode", "return", "length", "success"}
+REQUIRED = {
+    "task",
+    "task_version",
+    "protocol_revision",
+    "policy",
+    "train_seed",
+    "eval_seed",
+    "human",
+    "episode",
+    "return",
+    "length",
+    "success",
+}
 
 
 def test_plan_covers_seeds_humans_products():
@@ -27,7 +38,7 @@ def test_plan_covers_seeds_humans_products():
 def test_expert_records():
     card = load_card("HRC/LetterAssembly-v0")
     records = protocol.evaluate(ExpertPolicy(), card, policy_id="expert")
-    assert all(REQUIRED <= set(r) for r in records)
+    assert all(set(r) >= REQUIRED for r in records)
     json.dumps(records, allow_nan=False)
     by_human = {h: [r for r in records if r["human"] == h] for h in card.test_humans}
     assert all(r["return"] == 7 and r["success"] for r in by_human["impatient-2"])
@@ -50,7 +61,9 @@ def test_evaluation_is_reproducible_and_uses_common_random_numbers():
 
 def test_variant_evaluates_its_own_products():
     card = load_card("HRC/LetterAssemblyAmbiguous-v0")
-    records = protocol.evaluate(ExpertPolicy(), card, policy_id="expert", env_id="HRC/LetterAssemblyAmbiguous-v0")
+    records = protocol.evaluate(
+        ExpertPolicy(), card, policy_id="expert", env_id="HRC/LetterAssemblyAmbiguous-v0"
+    )
     assert {r["product"] for r in records} == {"PAINTERS", "PAINTING", "PARTINGS"}
     assert all(r["task"] == "HRC/LetterAssemblyAmbiguous-v0" for r in records)
 
@@ -58,5 +71,7 @@ def test_variant_evaluates_its_own_products():
 def test_results_file_metadata():
     res = protocol.results_file([], method="m", task="HRC/LetterAssembly-v0", budget="smoke", train_seeds=[0])
     assert res["schema"] == protocol.RESULTS_SCHEMA
-    assert {"method", "packages", "commit", "command", "hardware", "wall_time_s", "created"} <= set(res["meta"])
+    assert {"method", "packages", "commit", "command", "hardware", "wall_time_s", "created"} <= set(
+        res["meta"]
+    )
     assert res["meta"]["packages"]["hrc-bench"] == hrc_bench.__version__

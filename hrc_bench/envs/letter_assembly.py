@@ -58,7 +58,11 @@ def check_action(action: Any, n: int) -> int:
     """The block index of an action, or a one-line error saying what was expected."""
     if isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_)):
         index = int(action)
-    elif isinstance(action, np.ndarray) and action.shape in ((), (1,)) and np.issubdtype(action.dtype, np.integer):
+    elif (
+        isinstance(action, np.ndarray)
+        and action.shape in ((), (1,))
+        and np.issubdtype(action.dtype, np.integer)
+    ):
         index = int(action.reshape(()))
     else:
         shape = getattr(action, "shape", None)
@@ -159,7 +163,9 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         self.human = OracleAcceptor(self.profile)
         self._product_probs = self.human.product_probabilities(self.products)  # validates the preference
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
         self.render_mode = render_mode
 
         self.n_blocks = len(self.blocks)
@@ -203,7 +209,9 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         elif not self._human_seeded:
             # Unseeded first reset: follow the entropy gymnasium drew for the world.
             world_seed = self.np_random_seed
-            self._human_rng = human_rng(world_seed if world_seed >= 0 else int(self.np_random.integers(2**63)))
+            self._human_rng = human_rng(
+                world_seed if world_seed >= 0 else int(self.np_random.integers(2**63))
+            )
         self._human_seeded = True
 
         options = options or {}
@@ -214,7 +222,9 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
             elif product in self.products:
                 index = self.products.index(product)
             else:
-                raise ValueError(f"option product must be one of {list(self.products)} or its index, got {product!r}")
+                raise ValueError(
+                    f"option product must be one of {list(self.products)} or its index, got {product!r}"
+                )
             # Draw anyway, so fixing the product leaves the rest of the human stream unchanged.
             self.human.choose_product(self.products, self._human_rng)
         else:

@@ -83,7 +83,9 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
     def _reset_rows(self, rows: np.ndarray) -> None:
         if rows.size == 0:
             return
-        self._product[rows] = self._human_rng.choice(len(self.products), size=rows.size, p=self._product_probs)
+        self._product[rows] = self._human_rng.choice(
+            len(self.products), size=rows.size, p=self._product_probs
+        )
         self._obs[rows] = 0.0
         self._used[rows] = False
         self._length[rows] = 0
@@ -109,7 +111,9 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
                 f"and shape {actions.shape}"
             )
         if actions.min() < 0 or actions.max() >= self.n_blocks:
-            raise ValueError(f"actions must be block indices in [0, {self.n_blocks}), got {actions.min()}..{actions.max()}")
+            raise ValueError(
+                f"actions must be block indices in [0, {self.n_blocks}), got {actions.min()}..{actions.max()}"
+            )
         rows = self._rows
         done_before = self._autoreset
         live = ~done_before

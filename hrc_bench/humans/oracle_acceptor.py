@@ -35,7 +35,9 @@ class OracleAcceptorProfile:
         if not 0.0 <= self.mistake_rate <= 1.0:
             raise ValueError(f"mistake_rate must be in [0, 1], got {self.mistake_rate}")
         if self.impatience is not None and self.impatience < 1:
-            raise ValueError(f"impatience must be a positive number of rejections or None, got {self.impatience}")
+            raise ValueError(
+                f"impatience must be a positive number of rejections or None, got {self.impatience}"
+            )
         if not 0.0 <= self.preference <= 1.0:
             raise ValueError(f"preference must be in [0, 1], got {self.preference}")
         if self.preferred_product is not None and self.preferred_product != self.preferred_product.upper():

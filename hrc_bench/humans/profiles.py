@@ -57,7 +57,9 @@ def get_profile(human: str | Profile, kind: str = "oracle_acceptor") -> Profile:
     if isinstance(human, OracleAcceptorProfile):
         return human
     if not isinstance(human, str):
-        raise TypeError(f"human must be a profile name or an OracleAcceptorProfile, got {type(human).__name__}")
+        raise TypeError(
+            f"human must be a profile name or an OracleAcceptorProfile, got {type(human).__name__}"
+        )
     for pattern, params in _PATTERNS[kind]:
         match = pattern.fullmatch(human)
         if match:

@@ -1,0 +1,50 @@
+# hrc-bench: one command each for the main job and the tests, on a fresh machine.
+#   make smoke   set up, build the demonstrations, train and evaluate the reference baselines at
+#                the smoke budget, and print the leaderboard tables (a few minutes on 2 cores)
+#   make test    set up and run the test suite (what CI runs)
+#   make full    the same as smoke at the full budget, published to leaderboards/
+
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+SEEDS  ?= 0-4
+TASK   := HRC/LetterAssembly-v0
+export MINARI_DATASETS_PATH ?= $(CURDIR)/runs/minari
+
+.PHONY: setup smoke full test lint docs-figure clean
+
+$(BIN)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	# the CPU build of torch first: a plain torch requirement would pull a multi-GB CUDA build
+	$(BIN)/pip install --quiet torch==2.13.0
+	$(BIN)/pip install --quiet -e ".[all]"
+	touch $@
+
+setup: $(BIN)/.installed
+
+smoke: setup
+	$(BIN)/hrc-bench datasets build --task $(TASK)
+	$(BIN)/python baselines/dqfd.py --task $(TASK) --seeds $(SEEDS) --budget smoke --out runs/smoke
+	$(BIN)/python baselines/dqfd.py --algo dqn --task $(TASK) --seeds $(SEEDS) --budget smoke --out runs/smoke
+	$(BIN)/python baselines/anchors.py --task $(TASK) --out runs/smoke
+	$(BIN)/hrc-bench leaderboard build --submissions runs/smoke/submissions --out runs/smoke/leaderboard --print
+
+full: setup
+	$(BIN)/hrc-bench datasets build --task $(TASK)
+	$(BIN)/python baselines/dqfd.py --task $(TASK) --seeds $(SEEDS) --budget full --out runs/full --publish
+	$(BIN)/python baselines/dqfd.py --algo dqn --task $(TASK) --seeds $(SEEDS) --budget full --out runs/full --publish
+	$(BIN)/python baselines/anchors.py --task $(TASK) --out runs/full --publish
+	$(BIN)/hrc-bench leaderboard build --print
+	$(BIN)/python baselines/plot_letter_assembly.py --runs runs/full --out docs/letter_assembly_training.png
+
+test: setup
+	$(BIN)/python -m pytest
+
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+clean:
+	rm -rf runs/smoke .pytest_cache
