@@ -65,7 +65,7 @@ def cmd_describe(args: argparse.Namespace) -> None:
     print(f"  observation: {env.observation_space}")
     print(f"  action: {env.action_space}")
     print(f"  max_episode_steps: {card.max_episode_steps}")
-    print(f"  kwargs: {json.dumps(env.spec.kwargs)}")
+    print(f"  kwargs: {json.dumps(env.spec.kwargs if env.spec else {})}")
     print(f"  humans: train {list(card.train_humans)}, held-out test {list(card.test_humans)}")
     print(f"  setting: {card.setting}; primary metric {card.primary_metric} (max {card.primary_max})")
     print(

@@ -75,7 +75,7 @@ def _episode_buffers(task_id: str, tier: str) -> list[Any]:
 
     card = load_card(task_id)
     env = gym.make(task_id, human=card.demonstrator)
-    products = list(env.unwrapped.products)
+    products = list(env.unwrapped.products)  # type: ignore[attr-defined]
     n = card.budget("full")["demonstrations"]
     demonstrator: Any = (
         ExpertPolicy() if TIERS[tier].error_rate == 0 else NoisyDemonstrator(TIERS[tier].error_rate)

@@ -58,12 +58,13 @@ def episodes(
     """The protocol's evaluation episodes: every eval seed x test human x product x repeat."""
     humans = card.test_humans if humans is None else humans
     if products is None:
-        # Tasks with products evaluate each equally often; others have one unnamed "product".
-        products = tuple(card.kwargs.get("products", ())) or (None,)
+        products = tuple(card.kwargs.get("products", ()))
+    # Tasks with products evaluate each equally often; others have one unnamed "product".
+    plan: tuple[str | None, ...] = products or (None,)
     for eval_seed in card.eval_seeds:
         i = 0
         for human in humans:
-            for product in products:
+            for product in plan:
                 for _ in range(card.episodes_per_product):
                     yield EvalEpisode(eval_seed, i, human, product)
                     i += 1

@@ -13,6 +13,7 @@ independent samples of the method, runs are, so every CI resamples runs.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
@@ -38,18 +39,31 @@ REQUIRED_KEYS: tuple[str, ...] = (
 )
 """Keys every episode record has; any other key is a task metric."""
 
-Statistic = Callable[[np.ndarray], float]
-"""A function of a ``(n_runs, n_tasks)`` score matrix, e.g. :func:`iqm` or :func:`mean`."""
+Statistic = Callable[[np.ndarray], Any]
+"""A function of a ``(n_runs, n_tasks)`` score matrix to a float, e.g. :func:`iqm` or :func:`mean`."""
 
 
-def iqm(x: np.ndarray) -> float:
-    """Interquartile mean of all entries of ``x`` (any shape): the mean of the middle 50%."""
-    return float(stats.trim_mean(np.ravel(x), 0.25))
+def _runs_last(x: np.ndarray) -> np.ndarray:
+    # (..., n_runs, n_tasks) -> (..., n_runs * n_tasks); a 1-D or 2-D array -> flat
+    x = np.asarray(x, dtype=float)
+    return x.ravel() if x.ndim <= 2 else x.reshape(*x.shape[:-2], -1)
 
 
-def mean(x: np.ndarray) -> float:
-    """Mean of all entries of ``x`` (any shape)."""
-    return float(np.mean(x))
+def iqm(x: np.ndarray) -> Any:
+    """Interquartile mean (``scipy.stats.trim_mean(x, 0.25)``) of a 1-D array or a score matrix.
+
+    A 1-D or ``(n_runs, n_tasks)`` array gives a float over all its entries; a stack of
+    shape ``(..., n_runs, n_tasks)`` gives one value per leading index (the last two axes are
+    reduced), which is how :func:`stratified_bootstrap_ci` uses it with ``vectorized=True``.
+    """
+    value = stats.trim_mean(_runs_last(x), 0.25, axis=-1)
+    return float(value) if np.ndim(value) == 0 else value
+
+
+def mean(x: np.ndarray) -> Any:
+    """Mean over all runs and tasks; reduces the last two axes like :func:`iqm`."""
+    value = np.mean(_runs_last(x), axis=-1)
+    return float(value) if np.ndim(value) == 0 else value
 
 
 def normalized(x: float | np.ndarray, random: float, expert: float) -> float | np.ndarray:
@@ -74,13 +88,17 @@ def stratified_bootstrap_ci(
     n_resamples: int = 2000,
     confidence: float = 0.95,
     seed: int = 0,
+    *,
+    vectorized: bool = False,
 ) -> tuple[float, float]:
     """Percentile CI of ``statistic(scores)`` by rliable's stratified bootstrap.
 
     Each resample draws ``n_runs`` runs with replacement independently within each task
     (column), so every task keeps its number of runs. ``scores`` has shape
     ``(n_runs, n_tasks)`` (a 1-D array is one task). Deterministic for a ``seed``; with one
-    run the interval collapses to the point estimate.
+    run the interval collapses to the point estimate. With ``vectorized`` the statistic is
+    called once on all resamples, shape ``(n_resamples, n_runs, n_tasks)``, and returns
+    ``(n_resamples,)`` values (as :func:`iqm` and :func:`mean` do); the result is the same.
     """
     scores = _as_matrix(scores)
     if not 0 < confidence < 1:
@@ -92,7 +110,12 @@ def stratified_bootstrap_ci(
     rng = np.random.default_rng(seed)
     rows = rng.integers(0, n_runs, size=(n_resamples, n_runs, n_tasks))
     resampled = np.take_along_axis(scores[None, :, :], rows, axis=1)
-    values = np.array([statistic(r) for r in resampled])
+    if vectorized:
+        values = np.asarray(statistic(resampled), dtype=float)
+        if values.shape != (n_resamples,):
+            raise ValueError(f"a vectorized statistic must return shape ({n_resamples},), got {values.shape}")
+    else:
+        values = np.array([statistic(r) for r in resampled], dtype=float)
     alpha = 1.0 - confidence
     lo, hi = np.percentile(values, [100 * alpha / 2, 100 * (1 - alpha / 2)])
     return float(lo), float(hi)
@@ -160,15 +183,19 @@ def anchors(card: TaskCard | None) -> tuple[float, float] | None:
     """The card's ``(random, expert)`` normalization scores, or None until both are measured numbers."""
     if card is None:
         return None
-    values = [card.normalization.get(k) for k in ("random", "expert")]
-    if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+    values: list[Any] = [card.normalization.get(k) for k in ("random", "expert")]
+    random, expert = values
+    # Until measured, an anchor names the policy that will measure it (e.g. "uniform-random").
+    if not all(
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in (random, expert)
+    ):
         return None
-    random, expert = float(values[0]), float(values[1])
-    return None if random == expert else (random, expert)
+    return None if random == expert else (float(random), float(expert))
 
 
 def _is_metric(value: Any) -> bool:
-    return isinstance(value, int | float)  # bool is an int: success-like metrics average to rates
+    # bool is an int, so success-like metrics average to rates; numpy scalars count too
+    return isinstance(value, numbers.Real | np.bool_) and math.isfinite(value)
 
 
 def _secondary_names(records: Sequence[Mapping[str, Any]], card: TaskCard | None, primary: str) -> list[str]:
@@ -179,11 +206,11 @@ def _secondary_names(records: Sequence[Mapping[str, Any]], card: TaskCard | None
     return [n for n in names if n not in ("success", primary) and all(_is_metric(r.get(n)) for r in records)]
 
 
-def _run_key(record: Mapping[str, Any]) -> tuple[str, int]:
+def _run_key(record: Mapping[str, Any]) -> tuple[str, str, int]:
     # An untrained policy has no train seed: each eval seed is an independent run of it.
     if record["train_seed"] is None:
-        return ("eval_seed", record["eval_seed"])
-    return ("train_seed", record["train_seed"])
+        return (record["policy"], "eval_seed", record["eval_seed"])
+    return (record["policy"], "train_seed", record["train_seed"])
 
 
 def _summarize_group(
@@ -197,7 +224,7 @@ def _summarize_group(
     for i, r in enumerate(records):
         if not _is_metric(r.get(primary)):
             raise ValueError(f"record {i} of group {dict(group)} has no numeric primary metric {primary!r}")
-    runs: dict[tuple[str, int], list[Mapping[str, Any]]] = {}
+    runs: dict[tuple[str, str, int], list[Mapping[str, Any]]] = {}
     for r in records:
         runs.setdefault(_run_key(r), []).append(r)
     run_records = [runs[k] for k in sorted(runs)]
@@ -207,7 +234,7 @@ def _summarize_group(
 
     scores = per_run(primary)
     iqm_value = iqm(scores)
-    iqm_ci = stratified_bootstrap_ci(scores, iqm, n_resamples, seed=seed)
+    iqm_ci = stratified_bootstrap_ci(scores, iqm, n_resamples, seed=seed, vectorized=True)
     summary = Summary(
         task=records[0]["task"],
         group=group,
@@ -217,7 +244,7 @@ def _summarize_group(
         n_runs=len(run_records),
         n_episodes=len(records),
         mean=mean(scores),
-        mean_ci=stratified_bootstrap_ci(scores, mean, n_resamples, seed=seed),
+        mean_ci=stratified_bootstrap_ci(scores, mean, n_resamples, seed=seed, vectorized=True),
         iqm=iqm_value,
         iqm_ci=iqm_ci,
         success_rate=float(np.mean(per_run("success"))),
@@ -320,13 +347,17 @@ def table_rows(summaries: Sequence[Summary]) -> tuple[list[str], list[list[str]]
     return header, rows
 
 
-def _is_number(cell: str) -> bool:
-    head = cell.split(" ", 1)[0]
-    try:
-        float(head)
-    except ValueError:
-        return head == "-"
-    return True
+def _numeric_column(cells: Sequence[str]) -> bool:
+    """Whether a column holds numbers ("-" where missing), so a markdown table right-aligns it."""
+
+    def number(cell: str) -> bool:
+        try:
+            float(cell.split(" ", 1)[0])
+        except ValueError:
+            return False
+        return True
+
+    return any(map(number, cells)) and all(number(c) or c == "-" for c in cells)
 
 
 def render_table(header: list[str], rows: list[list[str]], markdown: bool = True) -> str:
@@ -337,7 +368,7 @@ def render_table(header: list[str], rows: list[list[str]], markdown: bool = True
             return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
 
         columns = list(zip(*rows, strict=True)) if rows else [() for _ in header]
-        rule = "|" + "|".join("---:" if all(map(_is_number, c)) and c else "---" for c in columns) + "|"
+        rule = "|" + "|".join("---:" if _numeric_column(c) else "---" for c in columns) + "|"
         return "\n".join([line(header), rule, *(line(r) for r in rows)])
     widths = [max(len(c) for c in column) for column in zip(header, *rows, strict=True)]
     return "\n".join(

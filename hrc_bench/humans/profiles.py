@@ -9,6 +9,8 @@ of those forms is accepted; the named sets below are what task cards refer to.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
+from typing import Any
 
 from hrc_bench.humans.oracle_acceptor import OracleAcceptorProfile
 
@@ -27,7 +29,7 @@ NAMED: dict[str, tuple[str, ...]] = {
     ),
 }
 
-_PATTERNS = {
+_PATTERNS: dict[str, list[tuple[re.Pattern[str], Callable[[re.Match[str]], dict[str, Any]]]]] = {
     "oracle_acceptor": [
         (re.compile(r"oracle"), lambda m: {}),
         (re.compile(r"mistake-(0(?:\.\d+)?|1(?:\.0+)?)"), lambda m: {"mistake_rate": float(m[1])}),

@@ -1,0 +1,59 @@
+"""Train and evaluate DQfD (or, with --algo dqn, the study's DQN comparison) under a task's protocol.
+
+    python baselines/dqfd.py --task HRC/LetterAssembly-v0 --seeds 0-4 [--budget smoke|full] [--out DIR]
+
+Writes one run folder per seed (config, exact command, commit, checkpoints, model, training
+curve, evaluation records) and a results file DIR/submissions/<algo>_<task>_<budget>.json.
+A killed run, started again with the same command, resumes from its last checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from hrc_bench.cli import EXIT_USAGE, UsageError, parse_seeds
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", required=True, help="task id, e.g. HRC/LetterAssembly-v0")
+    parser.add_argument("--algo", default="dqfd", choices=["dqfd", "dqn"], help="dqn: no demonstrations")
+    parser.add_argument("--seeds", default="0-4", help="train seeds, e.g. 0-4 or 0,2")
+    parser.add_argument(
+        "--budget", default="smoke", choices=["smoke", "full"], help="budget tier of the task card"
+    )
+    parser.add_argument("--human", default=None, help="training human profile (default: the card's first)")
+    parser.add_argument("--out", default="runs", help="output folder")
+    parser.add_argument(
+        "--publish", action="store_true", help="also copy the results to leaderboards/submissions"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    args = parser.parse_args(argv)
+
+    from hrc_bench.cards import CardError
+    from hrc_bench.datasets import DatasetMissingError
+    from hrc_bench.runs import train_and_evaluate
+
+    try:
+        seeds = parse_seeds(args.seeds)
+        path = train_and_evaluate(
+            algo=args.algo,
+            task=args.task,
+            seeds=seeds,
+            budget=args.budget,
+            out=Path(args.out),
+            human=args.human,
+            progress=not args.no_progress,
+            publish=args.publish,
+        )
+    except (UsageError, CardError, DatasetMissingError, ValueError) as e:
+        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,449 @@
+"""Results files: schema, validation, and the leaderboard tables generated from them.
+
+A results file (``hrc-bench/results/1``) is one method's metadata plus its episode records::
+
+    {"schema": "hrc-bench/results/1",
+     "meta": {"method", "task", "budget", "train_seeds", "hyperparameters", "packages",
+              "commit", "command", "hardware", "wall_time_s", "created"},
+     "records": [episode records...],
+     "training": {...},                              # optional, free-form
+     "submission": {"name", "authors", "url"}}       # optional, for leaderboards/submissions/
+
+:func:`build_leaderboard` turns ``leaderboards/submissions/*.json`` into one markdown and one
+CSV table per task; those tables are generated, never edited by hand.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, replace
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from hrc_bench.cards import CardError, TaskCard, load_card
+from hrc_bench.io import atomic_write_text
+from hrc_bench.scoring import REQUIRED_KEYS, Summary, anchors, render_table, summarize, table_rows
+
+SCHEMA = "hrc-bench/results/1"
+BUDGETS = ("smoke", "full", "none")
+N_RESAMPLES = 2000
+BOOTSTRAP_SEED = 0
+MAX_STRING_METRIC = 64
+"""Longest string a task metric may hold (e.g. a product word); longer ones belong in ``training``."""
+
+
+class ResultsError(ValueError):
+    """A results file is unreadable or breaks the schema; the message names the file."""
+
+
+@dataclass(frozen=True)
+class Results:
+    """A validated results file."""
+
+    path: Path
+    meta: dict[str, Any]
+    records: tuple[dict[str, Any], ...]
+    submission: dict[str, Any] | None = None
+
+    @property
+    def task(self) -> str:
+        return self.meta["task"]
+
+
+_RECORD_TYPES: dict[str, tuple[str, Any]] = {
+    # key: (what the message says, predicate)
+    "task": ("a string", lambda v: isinstance(v, str)),
+    "task_version": ("an integer", lambda v: _is_int(v)),
+    "protocol_revision": ("an integer", lambda v: _is_int(v)),
+    "policy": ("a non-empty string", lambda v: isinstance(v, str) and v != ""),
+    "train_seed": ("an integer or null", lambda v: v is None or _is_int(v)),
+    "eval_seed": ("an integer", lambda v: _is_int(v)),
+    "human": ("a non-empty string", lambda v: isinstance(v, str) and v != ""),
+    "episode": ("a non-negative integer", lambda v: _is_int(v) and v >= 0),
+    "return": ("a finite number", lambda v: _is_number(v)),
+    "length": ("a non-negative integer", lambda v: _is_int(v) and v >= 0),
+    "success": ("true or false", lambda v: isinstance(v, bool)),
+}
+
+_META_TYPES: dict[str, tuple[str, Any]] = {
+    "method": ("a non-empty string", lambda v: isinstance(v, str) and v != ""),
+    "task": ("a task id string like 'HRC/LetterAssembly-v0'", lambda v: _task_version(v) is not None),
+    "budget": (" or ".join(repr(b) for b in BUDGETS), lambda v: v in BUDGETS),
+    "train_seeds": ("a list of integers", lambda v: isinstance(v, list) and all(_is_int(s) for s in v)),
+    "hyperparameters": ("an object", lambda v: isinstance(v, dict)),
+    "packages": (
+        "an object of package name to version string",
+        lambda v: isinstance(v, dict) and all(isinstance(s, str) for s in v.values()),
+    ),
+    "commit": ("a string, or null outside a git checkout", lambda v: v is None or isinstance(v, str)),
+    "command": ("a string", lambda v: isinstance(v, str)),
+    "hardware": ("a string", lambda v: isinstance(v, str)),
+    "wall_time_s": ("a non-negative number, or null", lambda v: v is None or (_is_number(v) and v >= 0)),
+    "created": ("an ISO 8601 time like '2026-12-13T14:00:00Z'", lambda v: _is_iso_time(v)),
+}
+
+_TOP_LEVEL = ("schema", "meta", "records", "training", "submission")
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _is_iso_time(v: Any) -> bool:
+    try:
+        datetime.fromisoformat(v)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _task_version(task: Any) -> int | None:
+    match = re.fullmatch(r"HRC/\w+-v(\d+)", task) if isinstance(task, str) else None
+    return int(match.group(1)) if match else None
+
+
+def _check_record(r: Any, i: int, task: str, name: str) -> None:
+    where = f"{name}: records[{i}]"
+    if not isinstance(r, dict):
+        raise ResultsError(f"{where} is {_kind(r)}; every episode record is a JSON object")
+    for key, (expected, ok) in _RECORD_TYPES.items():
+        if key not in r:
+            raise ResultsError(
+                f"{where} has no {key!r}; every episode record needs {', '.join(REQUIRED_KEYS)}"
+            )
+        if not ok(r[key]):
+            raise ResultsError(f"{where}[{key!r}] is {r[key]!r}; expected {expected}")
+    if r["task"] != task:
+        raise ResultsError(
+            f"{where} is of task {r['task']!r} but meta.task is {task!r}; a results file holds one task"
+        )
+    if r["task_version"] != _task_version(task):
+        raise ResultsError(
+            f"{where} has task_version {r['task_version']} but the task id {task!r} is version "
+            f"{_task_version(task)}"
+        )
+    for key, value in r.items():
+        if key in _RECORD_TYPES:
+            continue
+        if isinstance(value, str):
+            if len(value) > MAX_STRING_METRIC:
+                raise ResultsError(
+                    f"{where}[{key!r}] is a string of {len(value)} characters; "
+                    f"task metrics hold at most {MAX_STRING_METRIC}"
+                )
+        elif not (value is None or isinstance(value, bool) or _is_number(value)):
+            raise ResultsError(
+                f"{where}[{key!r}] is {value!r}; task metrics must be finite numbers, bools, short strings "
+                "or null"
+            )
+
+
+def _kind(v: Any) -> str:
+    kinds = {dict: "an object", list: "a list", str: "a string", bool: "a boolean", type(None): "null"}
+    return kinds.get(type(v), "a number" if isinstance(v, int | float) else type(v).__name__)
+
+
+def _check_meta(meta: Any, name: str) -> None:
+    if not isinstance(meta, dict):
+        raise ResultsError(
+            f"{name}: 'meta' is {_kind(meta)}; expected an object with {', '.join(_META_TYPES)}"
+        )
+    for key, (expected, ok) in _META_TYPES.items():
+        if key not in meta:
+            raise ResultsError(
+                f"{name}: meta has no {key!r}; results metadata needs {', '.join(_META_TYPES)}"
+            )
+        if not ok(meta[key]):
+            raise ResultsError(f"{name}: meta[{key!r}] is {meta[key]!r}; expected {expected}")
+
+
+def _check_submission(sub: Any, name: str) -> None:
+    if not isinstance(sub, dict):
+        raise ResultsError(
+            f"{name}: 'submission' is {_kind(sub)}; expected an object with name, authors, url"
+        )
+    for key in ("name", "url"):
+        if key in sub and not isinstance(sub[key], str):
+            raise ResultsError(f"{name}: submission[{key!r}] is {sub[key]!r}; expected a string")
+    authors = sub.get("authors", "")
+    if not (
+        isinstance(authors, str) or (isinstance(authors, list) and all(isinstance(a, str) for a in authors))
+    ):
+        raise ResultsError(
+            f"{name}: submission['authors'] is {authors!r}; expected a string or list of strings"
+        )
+
+
+def parse_results(data: Any, path: str | Path = "<results>") -> Results:
+    """Validate the parsed JSON of a results file; raises :class:`ResultsError`."""
+    name = str(path)
+    if not isinstance(data, dict):
+        raise ResultsError(
+            f"{name}: top level is {_kind(data)}; expected a JSON object with 'schema', 'meta' and 'records'"
+        )
+    if data.get("schema") != SCHEMA:
+        found = f"schema is {data['schema']!r}" if "schema" in data else "it has no 'schema'"
+        raise ResultsError(f"{name}: not a hrc-bench results file ({found}, expected {SCHEMA!r})")
+    unknown = sorted(set(data) - set(_TOP_LEVEL))
+    if unknown:
+        raise ResultsError(
+            f"{name}: unknown top-level key {unknown[0]!r}; a results file has {', '.join(_TOP_LEVEL)}"
+        )
+    _check_meta(data.get("meta"), name)
+    meta = data["meta"]
+    records = data.get("records")
+    if not isinstance(records, list) or not records:
+        what = "empty" if records == [] else f"{_kind(records)}" if "records" in data else "missing"
+        raise ResultsError(f"{name}: 'records' is {what}; expected a non-empty list of episode records")
+    seen: dict[tuple[Any, ...], int] = {}
+    for i, r in enumerate(records):
+        _check_record(r, i, meta["task"], name)
+        if r["protocol_revision"] != records[0]["protocol_revision"]:
+            raise ResultsError(
+                f"{name}: records[{i}] has protocol_revision {r['protocol_revision']} but records[0] has "
+                f"{records[0]['protocol_revision']}; a results file holds one protocol revision"
+            )
+        if r["train_seed"] is not None and r["train_seed"] not in meta["train_seeds"]:
+            raise ResultsError(
+                f"{name}: records[{i}] has train_seed {r['train_seed']}, which is not in meta.train_seeds "
+                f"{meta['train_seeds']}"
+            )
+        key = tuple(r[k] for k in ("policy", "train_seed", "eval_seed", "human", "episode"))
+        if key in seen:
+            raise ResultsError(
+                f"{name}: records[{i}] repeats records[{seen[key]}] (same policy, train_seed, eval_seed, "
+                "human and episode); each episode is recorded once"
+            )
+        seen[key] = i
+    if "training" in data and not isinstance(data["training"], dict):
+        raise ResultsError(f"{name}: 'training' is {_kind(data['training'])}; expected an object")
+    if "submission" in data:
+        _check_submission(data["submission"], name)
+    return Results(Path(path), dict(meta), tuple(records), data.get("submission"))
+
+
+def load_results(path: str | Path) -> Results:
+    """Read and validate one results file; raises :class:`ResultsError` naming the file."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ResultsError(f"{path}: no such results file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ResultsError(f"{path}: cannot be read ({e})") from None
+    try:
+        data = json.loads(text)  # NaN and Infinity parse here and are rejected as non-finite below
+    except json.JSONDecodeError as e:
+        raise ResultsError(f"{path}: not valid JSON (line {e.lineno} column {e.colno}: {e.msg})") from None
+    return parse_results(data, path)
+
+
+def slug(task_id: str) -> str:
+    """File name stem of a task's tables: ``"HRC/LetterAssembly-v0"`` -> ``"letter_assembly"``."""
+    name = task_id.split("/", 1)[-1].rsplit("-v", 1)[0]
+    return re.sub(r"(?<=[a-z0-9])(?=[A-Z])|(?<=[A-Z])(?=[A-Z][a-z])", "_", name).lower()
+
+
+def _summaries(results: Results, card: TaskCard | None, group_by: Sequence[str]) -> list[Summary]:
+    """Summaries of one file, labelled with its method, budget and file name."""
+    out = summarize(results.records, card, group_by, N_RESAMPLES, BOOTSTRAP_SEED)
+    policies = {s.get("policy") for s in out}
+    method = results.meta["method"]
+    return [
+        replace(
+            s,
+            method=method if len(policies) == 1 else f"{method} ({s.get('policy')})",
+            budget=results.meta["budget"],
+            source=results.path.name,
+        )
+        for s in out
+    ]
+
+
+def _ranked(summaries: Iterable[Summary]) -> list[Summary]:
+    return sorted(summaries, key=lambda s: (-s.iqm, s.method, s.budget, s.source))
+
+
+def _check_protocol(results: Results, card: TaskCard) -> None:
+    """A leaderboard entry follows the card's evaluation protocol: revision, eval seeds, test humans."""
+    name = results.path
+    revision = results.records[0]["protocol_revision"]
+    if revision != card.revision:
+        raise ResultsError(
+            f"{name}: records are of protocol revision {revision} but {card.id} is at revision "
+            f"{card.revision}; re-evaluate under the current protocol or move the file out of submissions"
+        )
+    wanted = {(e, h) for e in card.eval_seeds for h in card.test_humans}
+    covered: dict[tuple[str, Any], set[tuple[int, str]]] = {}
+    for i, r in enumerate(results.records):
+        if (r["eval_seed"], r["human"]) not in wanted:
+            raise ResultsError(
+                f"{name}: records[{i}] is of eval_seed {r['eval_seed']} and human {r['human']!r}; "
+                f"the protocol evaluates on eval_seeds {list(card.eval_seeds)} and test humans "
+                f"{list(card.test_humans)}"
+            )
+        covered.setdefault((r["policy"], r["train_seed"]), set()).add((r["eval_seed"], r["human"]))
+    for (policy, train_seed), pairs in sorted(covered.items(), key=str):
+        if pairs != wanted:
+            e, h = sorted(wanted - pairs)[0]
+            raise ResultsError(
+                f"{name}: policy {policy!r} train_seed {train_seed} has no episodes on eval_seed {e} with "
+                f"human {h!r}; a leaderboard run is evaluated on every eval seed and test human"
+            )
+
+
+def _csv(summaries: Sequence[Summary]) -> str:
+    secondary: list[str] = []
+    for s in summaries:
+        secondary += [m for m, _ in s.secondary if m not in secondary]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(
+        ["method", "budget", "runs", "episodes", "mean", "mean_ci_low", "mean_ci_high", "iqm", "iqm_ci_low",
+         "iqm_ci_high", "normalized_iqm", "success_rate", *secondary, "submission"]
+    )  # fmt: skip
+
+    def num(x: float | None) -> str:
+        return "" if x is None else f"{x:.4f}"
+
+    for s in summaries:
+        values = dict(s.secondary)
+        writer.writerow(
+            [s.method, s.budget, s.n_runs, s.n_episodes, num(s.mean), *map(num, s.mean_ci), num(s.iqm),
+             *map(num, s.iqm_ci), num(s.normalized_iqm), num(s.success_rate),
+             *(num(values.get(m)) for m in secondary), s.source]
+        )  # fmt: skip
+    return buffer.getvalue()
+
+
+def _with_source(summaries: Sequence[Summary], markdown: bool) -> str:
+    header, rows = table_rows(summaries)
+    rows = [[*row, f"`{s.source}`" if markdown else s.source] for row, s in zip(rows, summaries, strict=True)]
+    return render_table([*header, "submission"], rows, markdown=markdown)
+
+
+def _markdown(task: str, card: TaskCard, overall: list[Summary], by_human: list[Summary]) -> str:
+    span = anchors(card)
+    norm = (
+        f"0 = random policy ({span[0]:g}), 1 = expert ({span[1]:g})"
+        if span
+        else "not available until the task card's [normalization] anchors are measured"
+    )
+    lines = [
+        "<!-- Generated by `hrc-bench leaderboard build` from leaderboards/submissions/*.json. "
+        "Do not edit by hand: add or fix a submission and rebuild. -->",
+        f"# Leaderboard: {task}",
+        "",
+        "> Generated by `hrc-bench leaderboard build`; do not edit by hand.",
+        "",
+        f"- Protocol revision {card.revision}: eval seeds {list(card.eval_seeds)}, "
+        f"test humans {', '.join(f'`{h}`' for h in card.test_humans)}.",
+        f"- Primary metric `{card.primary_metric}` (max {card.primary_max:g}). A run is one train seed "
+        "(one eval seed for untrained policies) scored by its mean over episodes; mean and IQM are over "
+        "runs, "
+        f"with 95% stratified-bootstrap CIs ({N_RESAMPLES} resamples, seed {BOOTSTRAP_SEED}).",
+        f"- Normalized IQM: {norm}.",
+        "- Rows sorted by IQM, highest first.",
+        "",
+        _with_source(overall, markdown=True),
+        "",
+        "## By human profile",
+    ]
+    order = {h: i for i, h in enumerate(card.test_humans)}
+    for human in sorted({s.get("human") for s in by_human}, key=lambda h: (order.get(h, len(order)), h)):
+        # The section names the human, so its table drops the human column.
+        rows = [replace(s, group=s.group[:1]) for s in by_human if s.get("human") == human]
+        lines += ["", f"### `{human}`", "", _with_source(_ranked(rows), markdown=True)]
+    return "\n".join(lines) + "\n"
+
+
+def _card(results: Results) -> TaskCard:
+    try:
+        return load_card(results.task)
+    except CardError as e:
+        raise ResultsError(f"{results.path}: {e}") from None
+
+
+def build_leaderboard(
+    submissions_dir: str | Path = "leaderboards/submissions", out_dir: str | Path = "leaderboards"
+) -> list[Path]:
+    """Write ``<out_dir>/<slug>.md`` and ``<slug>.csv`` for each task with submissions; return their paths.
+
+    Every submission is validated (a malformed one raises :class:`ResultsError` naming it) and
+    must follow its task card's current protocol. One row per (method, budget), sorted by
+    primary-metric IQM, highest first. The output is deterministic (fixed bootstrap seed).
+    """
+    submissions_dir = Path(submissions_dir)
+    if not submissions_dir.is_dir():
+        raise ResultsError(f"{submissions_dir}: no such submissions folder")
+    by_task: dict[str, list[Results]] = {}
+    for path in sorted(submissions_dir.glob("*.json")):
+        results = load_results(path)
+        by_task.setdefault(results.task, []).append(results)
+    written = []
+    for task in sorted(by_task):
+        files = by_task[task]
+        card = _card(files[0])
+        overall, by_human = [], []
+        seen: dict[tuple[str, str], str] = {}
+        for results in files:
+            _check_protocol(results, card)
+            rows = _summaries(results, card, ("policy",))
+            for s in rows:
+                if (s.method, s.budget) in seen:
+                    raise ResultsError(
+                        f"{results.path}: method {s.method!r} at budget {s.budget!r} is already submitted "
+                        f"by {seen[s.method, s.budget]}; the leaderboard has one row per (method, budget)"
+                    )
+                seen[s.method, s.budget] = results.path.name
+            overall += rows
+            by_human += _summaries(results, card, ("policy", "human"))
+        out = Path(out_dir) / slug(task)  # a variant id gets its own tables, under its parent's protocol
+        markdown = _markdown(task, card, _ranked(overall), by_human)
+        written.append(atomic_write_text(out.with_suffix(".md"), markdown))
+        written.append(atomic_write_text(out.with_suffix(".csv"), _csv(_ranked(overall))))
+    return written
+
+
+def score_files(paths: Iterable[str | Path], by_human: bool = False, markdown: bool = False) -> str:
+    """The score tables of results files, one section per task, for ``hrc-bench score``.
+
+    Unlike :func:`build_leaderboard` this scores whatever the records hold (any seeds, humans,
+    protocol revision). With ``by_human`` a per-human-profile table follows each task's table.
+    """
+    by_task: dict[str, list[Results]] = {}
+    for path in paths:
+        results = load_results(path)
+        by_task.setdefault(results.task, []).append(results)
+    if not by_task:
+        raise ResultsError("no results files given; expected one or more results .json files")
+    sections = []
+    for task in sorted(by_task):
+        files = by_task[task]
+        card: TaskCard | None
+        try:
+            card = load_card(task)
+            note = f"primary metric {card.primary_metric}"
+        except CardError:
+            card, note = None, "no task card: scoring 'return', no normalized score"
+        revisions = sorted({r.records[0]["protocol_revision"] for r in files})
+        title = f"{task} (protocol revision {', '.join(map(str, revisions))}; {note})"
+        parts = [
+            title,
+            _with_source(_ranked(s for r in files for s in _summaries(r, card, ("policy",))), markdown),
+        ]
+        if by_human:
+            rows = [s for r in files for s in _summaries(r, card, ("policy", "human"))]
+            rows.sort(key=lambda s: (str(s.get("human")), -s.iqm, s.method, s.budget, s.source))
+            parts += ["", f"{task} by human profile", _with_source(rows, markdown)]
+        sections.append("\n".join(parts))
+    return "\n\n".join(sections)

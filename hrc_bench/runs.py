@@ -1,0 +1,275 @@
+"""Reference-baseline runs: train, checkpoint, resume, evaluate under the protocol, write results.
+
+A run of one algorithm on one task at one budget writes, under ``OUT/<algo>/<task>/<budget>/``:
+
+- ``seed<k>/config.json``: resolved hyperparameters, budget, the exact command, the commit;
+- ``seed<k>/checkpoint/``: model, replay buffer and progress, every few episodes (atomically);
+  a killed run started again with the same command resumes from there;
+- ``seed<k>/model.zip``, ``seed<k>/curve.json`` (per-episode training return, epsilon and
+  greedy return per product), ``seed<k>/eval.json`` (the protocol's episode records);
+
+and a results file for all seeds, ``OUT/submissions/<algo>_<task>_<budget>.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hrc_bench.cards import TaskCard, load_card
+from hrc_bench.io import atomic_write_json
+from hrc_bench.protocol import _git_commit, evaluate, results_file, run_episode, sb3_policy
+
+ALGOS = {"dqfd": "DQfD (demonstrations, pre-training, n-step, margin loss)", "dqn": "DQN (no demonstrations)"}
+CHECKPOINT_EVERY = 10  # episodes
+
+
+def slug(task_id: str) -> str:
+    """``HRC/LetterAssembly-v0`` -> ``letter_assembly``."""
+    import re
+
+    name = task_id.split("/", 1)[-1].rsplit("-v", 1)[0]
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
+
+
+def hyperparams_dir() -> Path:
+    try:
+        packaged = Path(str(resources.files("hrc_bench.hyperparams")))
+        if packaged.is_dir() and any(packaged.glob("*.toml")):
+            return packaged
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parent.parent / "baselines" / "hyperparams"
+
+
+def load_hyperparams(algo: str, task_id: str) -> dict[str, Any]:
+    """The hyperparameters of ``algo`` for ``task_id``: no silent default for an unlisted task."""
+    path = hyperparams_dir() / f"{algo}.toml"
+    if not path.exists():
+        raise FileNotFoundError(
+            f"no hyperparameter file {path} for algorithm {algo!r}; known: {', '.join(ALGOS)}"
+        )
+    table = tomllib.loads(path.read_text(encoding="utf-8"))
+    if task_id not in table:
+        raise ValueError(
+            f"{path.name} has no hyperparameters for {task_id!r}; it has {', '.join(sorted(table))}"
+        )
+    return dict(table[task_id])
+
+
+def algo_class(algo: str) -> Any:
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}; known: {', '.join(ALGOS)}")
+    from hrc_bench.algos.dqfd import DQfD
+
+    return DQfD
+
+
+def greedy_returns(model: Any, env: gym.Env, products: tuple[str, ...]) -> list[float]:
+    """Return of the greedy policy on each product with the env's (oracle) person."""
+    policy = sb3_policy(model)
+    return [run_episode(env, policy, seed=0, options={"product": p})[0] for p in products]
+
+
+def episodes_to_convergence(greedy: list[list[float]], target: float) -> int | None:
+    """First training episode after which the greedy policy scores ``target`` on every product, to the end.
+
+    ``greedy[e]`` is measured after ``e`` training episodes (``greedy[0]`` right after pre-training).
+    ``None`` if the last measurement is not perfect.
+    """
+    converged = None
+    for e in range(len(greedy) - 1, -1, -1):
+        if min(greedy[e]) >= target:
+            converged = e
+        else:
+            break
+    return converged
+
+
+def _make_model(algo: str, hp: dict[str, Any], env: gym.Env, episodes: int, seed: int) -> Any:
+    from hrc_bench.algos.dqfd import SequenceQExtractor, StudyEpsilonSchedule
+
+    hp = dict(hp)
+    extractor = hp.pop("features_extractor_kwargs", {})
+    epsilon = hp.pop("epsilon", {})
+    hp.pop("demonstrations_tier", None)
+    hp.pop("pretrain", None)
+    return algo_class(algo)(
+        "MlpPolicy",
+        env,
+        policy_kwargs={
+            "features_extractor_class": SequenceQExtractor,
+            "features_extractor_kwargs": extractor,
+        },
+        episode_epsilon=StudyEpsilonSchedule(total_episodes=episodes, **epsilon),
+        seed=seed,
+        device="cpu",
+        **hp,
+    )
+
+
+def train_seed(
+    algo: str, card: TaskCard, task: str, seed: int, budget: str, run_dir: Path, human: str, progress: bool
+) -> dict[str, Any]:
+    """Train one seed (resuming from its checkpoint), evaluate it, return its summary."""
+    import torch
+    from tqdm.auto import tqdm
+
+    from hrc_bench import datasets
+    from hrc_bench.algos.dqfd import train_episodes
+
+    torch.set_num_threads(1)  # the study's setting: one core; also makes runs faster for this small net
+    done_file = run_dir / "eval.json"
+    if done_file.exists():
+        return json.loads(done_file.read_text())
+
+    hp = load_hyperparams(algo, task)
+    tier = budget_obj = card.budget(budget)
+    episodes = budget_obj["episodes"]
+    config = {
+        "algo": algo,
+        "task": task,
+        "seed": seed,
+        "budget": budget,
+        "budget_values": tier.values,
+        "human": human,
+        "hyperparameters": hp,
+        "command": " ".join([Path(sys.executable).name, *sys.argv]),
+        "commit": _git_commit(),
+    }
+    atomic_write_json(run_dir / "config.json", config)
+
+    env = gym.make(task, human=human)
+    greedy_env = gym.make(task, human="oracle")
+    products = tuple(env.unwrapped.products)  # type: ignore[attr-defined]
+    ckpt = run_dir / "checkpoint"
+    start = time.perf_counter()
+    cls = algo_class(algo)
+    if (ckpt / "progress.json").exists():
+        progress_state = json.loads((ckpt / "progress.json").read_text())
+        model = cls.load(ckpt / "model.zip", env=env, device="cpu")
+        model.load_replay_buffer(ckpt / "buffer.pkl")
+        elapsed = progress_state["wall_time_s"]
+    else:
+        model = _make_model(algo, hp, env, episodes, seed)
+        progress_state = {"episodes": 0, "returns": [], "epsilon": [], "greedy": [], "wall_time_s": 0.0}
+        if algo == "dqfd":
+            demos = datasets.demonstrations(
+                task, hp.get("demonstrations_tier", "expert"), budget_obj["demonstrations"]
+            )
+            model.add_demonstrations(**demos)
+            model.pretrain(budget_obj["pretrain_steps"])
+        progress_state["greedy"].append(greedy_returns(model, greedy_env, products))
+        elapsed = 0.0
+
+    bar = tqdm(
+        total=episodes,
+        initial=progress_state["episodes"],
+        desc=f"{algo} seed {seed}",
+        unit="ep",
+        disable=not progress,
+        leave=False,
+    )
+    while progress_state["episodes"] < episodes:
+        chunk = min(CHECKPOINT_EVERY, episodes - progress_state["episodes"])
+        for _ in range(chunk):
+            progress_state["epsilon"].append(float(model.episode_epsilon(model.completed_episodes)))
+            train_episodes(model, 1)
+            progress_state["returns"].append(float(model.ep_info_buffer[-1]["r"]))
+            progress_state["greedy"].append(greedy_returns(model, greedy_env, products))
+            progress_state["episodes"] += 1
+            bar.update(1)
+        progress_state["wall_time_s"] = elapsed + time.perf_counter() - start
+        _checkpoint(model, ckpt, progress_state)
+    bar.close()
+    wall = elapsed + time.perf_counter() - start
+
+    model.save(run_dir / "model.zip")
+    curve = {
+        "returns": progress_state["returns"],
+        "epsilon": progress_state["epsilon"],
+        "greedy": progress_state["greedy"],
+        "episodes_to_convergence": episodes_to_convergence(progress_state["greedy"], card.primary_max),
+        "train_wall_time_s": round(wall, 3),
+    }
+    atomic_write_json(run_dir / "curve.json", curve)
+    records = evaluate(sb3_policy(model), card, policy_id=algo, train_seed=seed, env_id=task)
+    summary = {"records": records, "curve": curve}
+    atomic_write_json(done_file, summary)
+    shutil.rmtree(ckpt, ignore_errors=True)
+    return summary
+
+
+def _checkpoint(model: Any, ckpt: Path, state: dict[str, Any]) -> None:
+    """Write model, buffer and progress; progress.json last, so a checkpoint with it is complete."""
+    ckpt.mkdir(parents=True, exist_ok=True)
+    model.save(ckpt / "model.tmp.zip")
+    os.replace(ckpt / "model.tmp.zip", ckpt / "model.zip")
+    model.save_replay_buffer(ckpt / "buffer.tmp.pkl")
+    os.replace(ckpt / "buffer.tmp.pkl", ckpt / "buffer.pkl")
+    atomic_write_json(ckpt / "progress.json", state)
+
+
+def train_and_evaluate(
+    algo: str,
+    task: str,
+    seeds: list[int],
+    budget: str = "smoke",
+    out: Path = Path("runs"),
+    human: str | None = None,
+    progress: bool = True,
+    publish: bool = False,
+) -> Path:
+    """Train and evaluate ``algo`` on every seed; write and return the results file."""
+    from tqdm.auto import tqdm
+
+    card = load_card(task)
+    algo_class(algo)
+    load_hyperparams(algo, task)  # fail before any work on a missing entry
+    card.budget(budget)
+    human = human or card.humans_for(task)[0][0]
+    base = Path(out) / algo / slug(task) / budget
+    start = time.perf_counter()
+    per_seed = {}
+    for seed in tqdm(seeds, desc=f"{algo} {task} [{budget}]", unit="seed", disable=not progress):
+        per_seed[seed] = train_seed(algo, card, task, seed, budget, base / f"seed{seed}", human, progress)
+    records = [r for s in seeds for r in per_seed[s]["records"]]
+    convergence = {str(s): per_seed[s]["curve"]["episodes_to_convergence"] for s in seeds}
+    results = results_file(
+        records,
+        method=algo,
+        task=task,
+        budget=budget,
+        train_seeds=seeds,
+        hyperparameters={
+            **load_hyperparams(algo, task),
+            "budget": card.budget(budget).values,
+            "human": human,
+        },
+        wall_time_s=sum(per_seed[s]["curve"]["train_wall_time_s"] for s in seeds),
+        training={
+            "episodes_to_convergence": convergence,
+            "curves": {str(s): per_seed[s]["curve"] for s in seeds},
+            "elapsed_s": round(time.perf_counter() - start, 3),
+        },
+    )
+    name = f"{algo}_{slug(task)}_{budget}.json"
+    path = atomic_write_json(Path(out) / "submissions" / name, results)
+    if publish:
+        atomic_write_json(Path("leaderboards") / "submissions" / name, results)
+    returns = np.array([r["return"] for r in records])
+    print(
+        f"{algo} on {task} [{budget}], seeds {seeds}: mean return {returns.mean():.2f} over {len(records)} "
+        f"episodes; episodes to convergence per seed {convergence}"
+    )
+    return path
