@@ -19,6 +19,7 @@ import os
 import re
 import shutil
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -125,10 +126,12 @@ def build(task_id: str, tier: str = "expert", overwrite: bool = False) -> Path:
     try:
         os.environ["MINARI_DATASETS_PATH"] = str(staging)
         env = gym.make(task_id)
+        warnings.filterwarnings("ignore", message=r"`author_email` is set to None", category=UserWarning)
         minari.create_dataset_from_buffers(
             dataset_id=did,
             buffer=_episode_buffers(task_id, tier),
             env=env,
+            eval_env=env,
             algorithm_name=f"hrc_bench.datasets ({TIERS[tier].description})",
             author="hrc-bench",
             code_permalink="hrc_bench/datasets.py",

@@ -31,6 +31,7 @@ from hrc_bench.io import atomic_write_json
 from hrc_bench.protocol import _git_commit, evaluate, results_file, run_episode, sb3_policy
 
 ALGOS = {"dqfd": "DQfD (demonstrations, pre-training, n-step, margin loss)", "dqn": "DQN (no demonstrations)"}
+METHOD_NAMES = {"dqfd": "DQfD", "dqn": "DQN"}
 CHECKPOINT_EVERY = 10  # episodes
 
 
@@ -119,7 +120,15 @@ def _make_model(algo: str, hp: dict[str, Any], env: gym.Env, episodes: int, seed
 
 
 def train_seed(
-    algo: str, card: TaskCard, task: str, seed: int, budget: str, run_dir: Path, human: str, progress: bool
+    algo: str,
+    card: TaskCard,
+    task: str,
+    seed: int,
+    budget: str,
+    run_dir: Path,
+    human: str,
+    progress: bool,
+    override: dict[str, int] | None = None,
 ) -> dict[str, Any]:
     """Train one seed (resuming from its checkpoint), evaluate it, return its summary."""
     import torch
@@ -134,14 +143,14 @@ def train_seed(
         return json.loads(done_file.read_text())
 
     hp = load_hyperparams(algo, task)
-    tier = budget_obj = card.budget(budget)
-    episodes = budget_obj["episodes"]
+    budget_values = {**card.budget(budget).values, **(override or {})}
+    episodes = budget_values["episodes"]
     config = {
         "algo": algo,
         "task": task,
         "seed": seed,
         "budget": budget,
-        "budget_values": tier.values,
+        "budget_values": budget_values,
         "human": human,
         "hyperparameters": hp,
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
@@ -165,10 +174,10 @@ def train_seed(
         progress_state = {"episodes": 0, "returns": [], "epsilon": [], "greedy": [], "wall_time_s": 0.0}
         if algo == "dqfd":
             demos = datasets.demonstrations(
-                task, hp.get("demonstrations_tier", "expert"), budget_obj["demonstrations"]
+                task, hp.get("demonstrations_tier", "expert"), budget_values["demonstrations"]
             )
             model.add_demonstrations(**demos)
-            model.pretrain(budget_obj["pretrain_steps"])
+            model.pretrain(budget_values["pretrain_steps"])
         progress_state["greedy"].append(greedy_returns(model, greedy_env, products))
         elapsed = 0.0
 
@@ -229,6 +238,7 @@ def train_and_evaluate(
     human: str | None = None,
     progress: bool = True,
     publish: bool = False,
+    override: dict[str, int] | None = None,
 ) -> Path:
     """Train and evaluate ``algo`` on every seed; write and return the results file."""
     from tqdm.auto import tqdm
@@ -242,18 +252,20 @@ def train_and_evaluate(
     start = time.perf_counter()
     per_seed = {}
     for seed in tqdm(seeds, desc=f"{algo} {task} [{budget}]", unit="seed", disable=not progress):
-        per_seed[seed] = train_seed(algo, card, task, seed, budget, base / f"seed{seed}", human, progress)
+        per_seed[seed] = train_seed(
+            algo, card, task, seed, budget, base / f"seed{seed}", human, progress, override
+        )
     records = [r for s in seeds for r in per_seed[s]["records"]]
     convergence = {str(s): per_seed[s]["curve"]["episodes_to_convergence"] for s in seeds}
     results = results_file(
         records,
-        method=algo,
+        method=METHOD_NAMES[algo],
         task=task,
         budget=budget,
         train_seeds=seeds,
         hyperparameters={
             **load_hyperparams(algo, task),
-            "budget": card.budget(budget).values,
+            "budget": {**card.budget(budget).values, **(override or {})},
             "human": human,
         },
         wall_time_s=sum(per_seed[s]["curve"]["train_wall_time_s"] for s in seeds),
