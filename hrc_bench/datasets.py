@@ -126,18 +126,20 @@ def build(task_id: str, tier: str = "expert", overwrite: bool = False) -> Path:
     try:
         os.environ["MINARI_DATASETS_PATH"] = str(staging)
         env = gym.make(task_id)
-        warnings.filterwarnings("ignore", message=r"`author_email` is set to None", category=UserWarning)
-        minari.create_dataset_from_buffers(
-            dataset_id=did,
-            buffer=_episode_buffers(task_id, tier),
-            env=env,
-            eval_env=env,
-            algorithm_name=f"hrc_bench.datasets ({TIERS[tier].description})",
-            author="hrc-bench",
-            code_permalink="hrc_bench/datasets.py",
-            description=f"Teaching-phase demonstrations for {task_id}: {TIERS[tier].description}.",
-            requirements=[],
-        )
+        with warnings.catch_warnings():
+            # the datasets are made by the project, not a person: there is no author email to give
+            warnings.filterwarnings("ignore", message=r"`author_email` is set to None", category=UserWarning)
+            minari.create_dataset_from_buffers(
+                dataset_id=did,
+                buffer=_episode_buffers(task_id, tier),
+                env=env,
+                eval_env=env,
+                algorithm_name=f"hrc_bench.datasets ({TIERS[tier].description})",
+                author="hrc-bench",
+                code_permalink="hrc_bench/datasets.py",
+                description=f"Teaching-phase demonstrations for {task_id}: {TIERS[tier].description}.",
+                requirements=[],
+            )
         env.close()
         if target.exists():
             shutil.rmtree(target)

@@ -1,0 +1,131 @@
+"""The hrc-bench command: each subcommand works, bad input is one line on stderr and exit 2."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from hrc_bench.cli import UsageError, main, parse_seeds
+
+TASK = "HRC/LetterAssembly-v0"
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_parse_seeds():
+    assert parse_seeds("0-4") == [0, 1, 2, 3, 4]
+    assert parse_seeds("0,2,5") == [0, 2, 5]
+    for bad in ("4-0", "a", "1,1", "-1"):
+        with pytest.raises(UsageError, match="--seeds"):
+            parse_seeds(bad)
+
+
+def test_list_and_describe(capsys):
+    code, out, _ = run(capsys, "list")
+    assert code == 0 and TASK in out and "HRC/LetterAssemblyAmbiguous-v0" in out
+    code, out, _ = run(capsys, "describe", TASK)
+    assert code == 0 and "Discrete(15)" in out and "mistake-0.1" in out
+
+
+def test_help_for_every_command(capsys):
+    for cmd in ("list", "describe", "evaluate", "train", "datasets", "anchors", "score", "leaderboard"):
+        with pytest.raises(SystemExit) as e:
+            main([cmd, "--help"])
+        assert e.value.code == 0
+        assert "usage: hrc-bench" in capsys.readouterr().out
+
+
+def test_evaluate_score_and_leaderboard(tmp_path, capsys):
+    subs = tmp_path / "subs"
+    for name in ("expert", "random"):
+        code, out, err = run(
+            capsys,
+            "evaluate",
+            "--task",
+            TASK,
+            "--policy",
+            f"builtin:{name}",
+            "--out",
+            str(subs / f"{name}.json"),
+        )
+        assert code == 0, err
+    data = json.loads((subs / "expert.json").read_text())
+    assert data["schema"] == "hrc-bench/results/1" and len(data["records"]) == 135
+    code, out, err = run(capsys, "score", str(subs / "expert.json"), str(subs / "random.json"), "--by-human")
+    assert code == 0 and "builtin:expert" in out and "mistake-0.2" in out, err
+    code, out, err = run(
+        capsys, "leaderboard", "build", "--submissions", str(subs), "--out", str(tmp_path / "lb")
+    )
+    assert code == 0, err
+    table = (tmp_path / "lb" / "letter_assembly.md").read_text()
+    assert "builtin:expert" in table and "builtin:random" in table
+
+
+def test_evaluate_importable_callable(tmp_path, capsys, monkeypatch):
+    (tmp_path / "my_policy.py").write_text("def act(obs):\n    return int(obs[len(obs) - 1].argmax())\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    code, _, err = run(
+        capsys,
+        "evaluate",
+        "--task",
+        TASK,
+        "--policy",
+        "my_policy:act",
+        "--method",
+        "mine",
+        "--out",
+        str(tmp_path / "r.json"),
+    )
+    assert code == 0, err
+    data = json.loads((tmp_path / "r.json").read_text())
+    assert data["meta"]["method"] == "mine" and len(data["records"]) == 135
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["describe", "HRC/Nope-v0"], "unknown task 'HRC/Nope-v0'"),
+        (["evaluate", "--task", TASK, "--policy", "builtin:smart"], "unknown built-in policy 'smart'"),
+        (["evaluate", "--task", TASK, "--policy", "nothing.zip"], "no such model file"),
+        (["evaluate", "--task", TASK, "--policy", "no_such_module:f"], "cannot import it"),
+        (["evaluate", "--task", TASK, "--policy", "???"], "--policy must be"),
+        (["train", "--algo", "dqfd", "--task", TASK, "--seeds", "x"], "--seeds must look like"),
+        (
+            ["train", "--algo", "dqfd", "--task", TASK, "--seeds", "0", "--no-progress"],
+            "hrc-bench datasets build",
+        ),
+        (["datasets", "verify", "--task", TASK], "hrc-bench datasets build --task"),
+        (["datasets", "build", "--task", TASK, "--tier", "great"], "unknown dataset tier"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(capsys, tmp_path, argv, message, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, *argv)
+    assert code == 2
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("{not json", "not valid JSON"),
+        ('{"schema": "other/1", "meta": {}, "records": []}', "not a hrc-bench results file"),
+        ("[1, 2]", "x.json"),
+    ],
+)
+def test_score_rejects_malformed_results(tmp_path, capsys, content, message):
+    bad = tmp_path / "x.json"
+    bad.write_text(content)
+    code, _, err = run(capsys, "score", str(bad))
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    (tmp_path / "subs").mkdir()
+    (tmp_path / "subs" / "x.json").write_text(content)
+    code, _, err = run(
+        capsys, "leaderboard", "build", "--submissions", str(tmp_path / "subs"), "--out", str(tmp_path / "lb")
+    )
+    assert code == 2 and message in err
