@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -97,13 +96,11 @@ class TaskCard:
 
 def cards_dir() -> Path:
     """Where the task cards are: inside the installed package, or ``tasks/`` of a source checkout."""
-    try:
-        packaged = Path(str(resources.files("hrc_bench.tasks")))
-        if packaged.is_dir() and any(packaged.glob("*.toml")):
-            return packaged
-    except ModuleNotFoundError:
-        pass
-    return Path(__file__).resolve().parent.parent / "tasks"
+    package = Path(__file__).resolve().parent
+    packaged = package / "tasks"  # a wheel maps tasks/ there (see pyproject.toml)
+    if packaged.is_dir() and any(packaged.glob("*.toml")):
+        return packaged
+    return package.parent / "tasks"
 
 
 def _get(table: dict[str, Any], key: str, kind: type | tuple[type, ...], where: str) -> Any:

@@ -19,7 +19,6 @@ import shutil
 import sys
 import time
 import tomllib
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -44,13 +43,11 @@ def slug(task_id: str) -> str:
 
 
 def hyperparams_dir() -> Path:
-    try:
-        packaged = Path(str(resources.files("hrc_bench.hyperparams")))
-        if packaged.is_dir() and any(packaged.glob("*.toml")):
-            return packaged
-    except ModuleNotFoundError:
-        pass
-    return Path(__file__).resolve().parent.parent / "baselines" / "hyperparams"
+    package = Path(__file__).resolve().parent
+    packaged = package / "hyperparams"  # a wheel maps baselines/hyperparams/ there (see pyproject.toml)
+    if packaged.is_dir() and any(packaged.glob("*.toml")):
+        return packaged
+    return package.parent / "baselines" / "hyperparams"
 
 
 def load_hyperparams(algo: str, task_id: str) -> dict[str, Any]:
