@@ -26,6 +26,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hrc_bench.cards import CardError, TaskCard, load_card
 from hrc_bench.io import atomic_write_text
 from hrc_bench.scoring import REQUIRED_KEYS, Summary, anchors, render_table, summarize, table_rows
@@ -50,6 +52,7 @@ class Results:
     meta: dict[str, Any]
     records: tuple[dict[str, Any], ...]
     submission: dict[str, Any] | None = None
+    training: dict[str, Any] | None = None
 
     @property
     def task(self) -> str:
@@ -229,7 +232,7 @@ def parse_results(data: Any, path: str | Path = "<results>") -> Results:
         raise ResultsError(f"{name}: 'training' is {_kind(data['training'])}; expected an object")
     if "submission" in data:
         _check_submission(data["submission"], name)
-    return Results(Path(path), dict(meta), tuple(records), data.get("submission"))
+    return Results(Path(path), dict(meta), tuple(records), data.get("submission"), data.get("training"))
 
 
 def load_results(path: str | Path) -> Results:
@@ -325,13 +328,34 @@ def _csv(summaries: Sequence[Summary]) -> str:
     return buffer.getvalue()
 
 
-def _with_source(summaries: Sequence[Summary], markdown: bool) -> str:
+def convergence(results: Results) -> str:
+    """The training-time column: median episodes to convergence over seeds, and how many converged.
+
+    Read from ``training.episodes_to_convergence`` (train seed -> episode or null); "-" if absent.
+    """
+    values = (results.training or {}).get("episodes_to_convergence")
+    if not isinstance(values, dict) or not values:
+        return "-"
+    done = sorted(v for v in values.values() if _is_int(v))
+    if not done:
+        return f"never (0/{len(values)})"
+    return f"{float(np.median(done)):g} ({len(done)}/{len(values)})"
+
+
+def _with_source(
+    summaries: Sequence[Summary], markdown: bool, converged: dict[str, str] | None = None
+) -> str:
     header, rows = table_rows(summaries)
+    if converged is not None:
+        header = [*header, "episodes to convergence (converged seeds)"]
+        rows = [[*row, converged.get(s.source, "-")] for row, s in zip(rows, summaries, strict=True)]
     rows = [[*row, f"`{s.source}`" if markdown else s.source] for row, s in zip(rows, summaries, strict=True)]
     return render_table([*header, "submission"], rows, markdown=markdown)
 
 
-def _markdown(task: str, card: TaskCard, overall: list[Summary], by_human: list[Summary]) -> str:
+def _markdown(
+    task: str, card: TaskCard, overall: list[Summary], by_human: list[Summary], converged: dict[str, str]
+) -> str:
     span = anchors(card)
     norm = (
         f"0 = random policy ({span[0]:g}), 1 = expert ({span[1]:g})"
@@ -352,9 +376,11 @@ def _markdown(task: str, card: TaskCard, overall: list[Summary], by_human: list[
         "runs, "
         f"with 95% stratified-bootstrap CIs ({N_RESAMPLES} resamples, seed {BOOTSTRAP_SEED}).",
         f"- Normalized IQM: {norm}.",
-        "- Rows sorted by IQM, highest first.",
+        "- Rows sorted by IQM, highest first. Episodes to convergence: the first training episode after "
+        f"which the greedy policy scores {card.primary_max:g} on every product with the oracle, median over "
+        "the seeds that converged.",
         "",
-        _with_source(overall, markdown=True),
+        _with_source(overall, markdown=True, converged=converged),
         "",
         "## By human profile",
     ]
@@ -394,6 +420,7 @@ def build_leaderboard(
         files = by_task[task]
         card = _card(files[0])
         overall, by_human = [], []
+        converged = {results.path.name: convergence(results) for results in files}
         seen: dict[tuple[str, str], str] = {}
         for results in files:
             _check_protocol(results, card)
@@ -408,7 +435,7 @@ def build_leaderboard(
             overall += rows
             by_human += _summaries(results, card, ("policy", "human"))
         out = Path(out_dir) / slug(task)  # a variant id gets its own tables, under its parent's protocol
-        markdown = _markdown(task, card, _ranked(overall), by_human)
+        markdown = _markdown(task, card, _ranked(overall), by_human, converged)
         written.append(atomic_write_text(out.with_suffix(".md"), markdown))
         written.append(atomic_write_text(out.with_suffix(".csv"), _csv(_ranked(overall))))
     return written

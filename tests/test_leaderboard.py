@@ -278,3 +278,17 @@ def test_a_missing_results_file_is_a_results_error(tmp_path: Path) -> None:
 def test_parse_results_accepts_a_valid_file() -> None:
     results = parse_results(valid(), "x.json")
     assert results.task == TASK and results.submission == valid()["submission"]
+
+
+def test_episodes_to_convergence_column(tmp_path: Path) -> None:
+    folder = tmp_path / "submissions"
+    data = make_results("DQfD", "full", make_records("dqfd", [0, 1, 2], 4.0))
+    data["training"] = {"episodes_to_convergence": {"0": 40, "1": 60, "2": None}}
+    atomic_write_json(folder / "dqfd.json", data)
+    atomic_write_json(folder / "dqn.json", make_results("DQN", "full", make_records("dqn", [0, 1, 2], 1.0)))
+    md = next(p for p in build_leaderboard(folder, tmp_path / "out") if p.suffix == ".md").read_text()
+    assert "episodes to convergence (converged seeds)" in md
+    dqfd_row = next(line for line in md.splitlines() if line.startswith("| DQfD"))
+    assert "| 50 (2/3) |" in dqfd_row
+    dqn_row = next(line for line in md.splitlines() if line.startswith("| DQN"))
+    assert "| - |" in dqn_row
