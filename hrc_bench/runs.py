@@ -99,7 +99,10 @@ def _make_model(algo: str, hp: dict[str, Any], env: gym.Env, episodes: int, seed
 
     hp = dict(hp)
     extractor = hp.pop("features_extractor_kwargs", {})
-    epsilon = hp.pop("epsilon", {})
+    epsilon = dict(hp.pop("epsilon", {}))
+    if "zero_at_fraction" in epsilon:
+        # The study forces epsilon to 0 at episode 50 of 150; a budget tier keeps that fraction.
+        epsilon["zero_at_episode"] = round(epsilon.pop("zero_at_fraction") * episodes)
     hp.pop("demonstrations_tier", None)
     hp.pop("pretrain", None)
     return algo_class(algo)(
@@ -161,13 +164,18 @@ def train_seed(
     ckpt = run_dir / "checkpoint"
     start = time.perf_counter()
     cls = algo_class(algo)
+    from stable_baselines3.common.logger import configure
+
     if (ckpt / "progress.json").exists():
         progress_state = json.loads((ckpt / "progress.json").read_text())
         model = cls.load(ckpt / "model.zip", env=env, device="cpu")
+        model.set_logger(configure(str(run_dir / "logs"), ["csv"]))
         model.load_replay_buffer(ckpt / "buffer.pkl")
         elapsed = progress_state["wall_time_s"]
     else:
         model = _make_model(algo, hp, env, episodes, seed)
+        # Training metrics (train/loss, train/margin_loss, ...) go to the run folder, not SB3's temp dirs.
+        model.set_logger(configure(str(run_dir / "logs"), ["csv"]))
         progress_state = {"episodes": 0, "returns": [], "epsilon": [], "greedy": [], "wall_time_s": 0.0}
         if algo == "dqfd":
             demos = datasets.demonstrations(
@@ -177,7 +185,6 @@ def train_seed(
             model.pretrain(budget_values["pretrain_steps"])
         progress_state["greedy"].append(greedy_returns(model, greedy_env, products))
         elapsed = 0.0
-
     bar = tqdm(
         total=episodes,
         initial=progress_state["episodes"],
