@@ -99,6 +99,7 @@ def _make_model(algo: str, hp: dict[str, Any], env: gym.Env, episodes: int, seed
 
     hp = dict(hp)
     extractor = hp.pop("features_extractor_kwargs", {})
+    net_arch = hp.pop("net_arch", None)
     epsilon = dict(hp.pop("epsilon", {}))
     if "zero_at_fraction" in epsilon:
         # The study forces epsilon to 0 at episode 50 of 150; a budget tier keeps that fraction.
@@ -111,6 +112,7 @@ def _make_model(algo: str, hp: dict[str, Any], env: gym.Env, episodes: int, seed
         policy_kwargs={
             "features_extractor_class": SequenceQExtractor,
             "features_extractor_kwargs": extractor,
+            **({} if net_arch is None else {"net_arch": list(net_arch)}),
         },
         episode_epsilon=StudyEpsilonSchedule(total_episodes=episodes, **epsilon),
         seed=seed,
