@@ -76,7 +76,15 @@ def demos() -> Demonstrations:
 
 @pytest.fixture(scope="module")
 def pretrained(demos: Demonstrations) -> DQfD:
-    model = DQfD("MlpPolicy", gym.make(ENV_ID), policy_kwargs=POLICY_KWARGS, demonstrations=demos, seed=0)
+    # Twice the default learning rate for half the study's 2000 steps, to keep the test short.
+    model = DQfD(
+        "MlpPolicy",
+        gym.make(ENV_ID),
+        policy_kwargs=POLICY_KWARGS,
+        demonstrations=demos,
+        learning_rate=1e-3,
+        seed=0,
+    )
     model.pretrain(1000)  # before learn(): pretrain sets up the logger itself
     return model
 

@@ -425,7 +425,7 @@ class DQfD(DQN):
         self,
         policy: str | type[DQNPolicy],
         env: GymEnv | str,
-        learning_rate: float | Schedule = 1e-3,
+        learning_rate: float | Schedule = 5e-4,
         buffer_size: int = 20_000,
         learning_starts: int = 0,
         batch_size: int = 64,
