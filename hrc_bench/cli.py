@@ -208,7 +208,7 @@ def cmd_leaderboard(args: argparse.Namespace) -> None:
 def build_parser() -> argparse.ArgumentParser:
     from hrc_bench import __version__
 
-    parser = argparse.ArgumentParser(prog="hrc-bench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="hrc-bench", description=__doc__.splitlines()[0].replace("``", ""))
     parser.add_argument("--version", action="version", version=f"hrc-bench {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
