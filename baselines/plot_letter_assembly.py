@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     bottom.set_xlabel("training episode")
     lines = top.get_legend_handles_labels()
     extra = eps_ax.get_legend_handles_labels()
-    top.legend(lines[0] + extra[0], lines[1] + extra[1], loc="lower right", fontsize=8)
+    top.legend(lines[0] + extra[0], lines[1] + extra[1], loc="center right", fontsize=8)
     top.set_title(f"HRC/LetterAssembly-v0, {args.budget} budget: shaded = min-max over seeds")
     fig.tight_layout()
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
