@@ -292,3 +292,14 @@ def test_episodes_to_convergence_column(tmp_path: Path) -> None:
     assert "| 50 (2/3) |" in dqfd_row
     dqn_row = next(line for line in md.splitlines() if line.startswith("| DQN"))
     assert "| - |" in dqn_row
+
+
+def test_committed_leaderboard_is_what_the_submissions_generate(tmp_path: Path) -> None:
+    """leaderboards/*.md and *.csv are generated, never edited: rebuilding gives the same bytes."""
+    root = Path(__file__).resolve().parent.parent / "leaderboards"
+    written = build_leaderboard(root / "submissions", tmp_path)
+    assert written
+    for path in written:
+        assert path.read_text() == (root / path.name).read_text(), (
+            f"{path.name} differs: run hrc-bench leaderboard build"
+        )
