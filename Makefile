@@ -7,7 +7,8 @@
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
-SEEDS  ?= 0-4
+SEEDS  ?= 0-4          # train seeds of `make full` (the task card's five)
+SMOKE_SEEDS ?= 0-2     # `make smoke` trains three, to stay within a few minutes on two cores
 TASK   := HRC/LetterAssembly-v0
 export MINARI_DATASETS_PATH ?= $(CURDIR)/runs/minari
 
@@ -25,8 +26,8 @@ setup: $(BIN)/.installed
 
 smoke: setup
 	$(BIN)/hrc-bench datasets build --task $(TASK)
-	$(BIN)/python baselines/dqfd.py --task $(TASK) --seeds $(SEEDS) --budget smoke --out runs/smoke
-	$(BIN)/python baselines/dqfd.py --algo dqn --task $(TASK) --seeds $(SEEDS) --budget smoke --out runs/smoke
+	$(BIN)/python baselines/dqfd.py --task $(TASK) --seeds $(SMOKE_SEEDS) --budget smoke --out runs/smoke
+	$(BIN)/python baselines/dqfd.py --algo dqn --task $(TASK) --seeds $(SMOKE_SEEDS) --budget smoke --out runs/smoke
 	$(BIN)/python baselines/anchors.py --task $(TASK) --out runs/smoke
 	$(BIN)/hrc-bench leaderboard build --submissions runs/smoke/submissions --out runs/smoke/leaderboard --print
 
