@@ -15,11 +15,10 @@ from pathlib import Path
 import gymnasium as gym
 
 import hrc_bench  # noqa: F401
-from hrc_bench.cards import CardError, load_card
+from hrc_bench.cards import CardError, load_card, slug
 from hrc_bench.io import atomic_write_json
 from hrc_bench.policies import builtin_policy
 from hrc_bench.protocol import evaluate, results_file
-from hrc_bench.runs import slug
 
 
 def main(argv: list[str] | None = None) -> int:

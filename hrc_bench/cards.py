@@ -7,6 +7,7 @@ stays cheap); :mod:`hrc_bench.protocol` runs policies under them.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -92,6 +93,12 @@ class TaskCard:
                 f"unknown budget {name!r} for {self.id}; the task card has {sorted(self.budgets)}"
             )
         return self.budgets[name]
+
+
+def slug(task_id: str) -> str:
+    """A task's file-name stem: ``"HRC/LetterAssembly-v0"`` -> ``"letter_assembly"`` (version dropped)."""
+    name = task_id.split("/", 1)[-1].rsplit("-v", 1)[0]
+    return re.sub(r"(?<=[a-z0-9])(?=[A-Z])|(?<=[A-Z])(?=[A-Z][a-z])", "_", name).lower()
 
 
 def cards_dir() -> Path:

@@ -16,7 +16,6 @@ crash never leaves a half-written one.
 from __future__ import annotations
 
 import os
-import re
 import shutil
 import tempfile
 import warnings
@@ -27,7 +26,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from hrc_bench.cards import load_card
+from hrc_bench.cards import load_card, slug
 from hrc_bench.policies import ExpertPolicy, NoisyDemonstrator
 from hrc_bench.protocol import run_episode
 
@@ -55,16 +54,11 @@ class DatasetMissingError(FileNotFoundError):
     """A dataset the caller needs has not been built on this machine."""
 
 
-def _slug(task_id: str) -> str:
-    name = task_id.split("/", 1)[1].rsplit("-v", 1)[0]
-    return re.sub(r"(?<!^)(?=[A-Z])", "-", name).lower()
-
-
 def dataset_id(task_id: str, tier: str) -> str:
     """The Minari id of a task's demonstration tier, e.g. ``hrc-bench/letter-assembly/expert-v0``."""
     if tier not in TIERS:
         raise ValueError(f"unknown dataset tier {tier!r}; known tiers: {', '.join(TIERS)}")
-    return f"hrc-bench/{_slug(task_id)}/{tier}-v0"
+    return f"hrc-bench/{slug(task_id).replace('_', '-')}/{tier}-v0"
 
 
 def datasets_root() -> Path:

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from hrc_bench.cards import CardError, TaskCard, load_card
+from hrc_bench.cards import CardError, TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_text
 from hrc_bench.scoring import REQUIRED_KEYS, Summary, anchors, render_table, summarize, table_rows
 
@@ -248,12 +248,6 @@ def load_results(path: str | Path) -> Results:
     except json.JSONDecodeError as e:
         raise ResultsError(f"{path}: not valid JSON (line {e.lineno} column {e.colno}: {e.msg})") from None
     return parse_results(data, path)
-
-
-def slug(task_id: str) -> str:
-    """File name stem of a task's tables: ``"HRC/LetterAssembly-v0"`` -> ``"letter_assembly"``."""
-    name = task_id.split("/", 1)[-1].rsplit("-v", 1)[0]
-    return re.sub(r"(?<=[a-z0-9])(?=[A-Z])|(?<=[A-Z])(?=[A-Z][a-z])", "_", name).lower()
 
 
 def _summaries(results: Results, card: TaskCard | None, group_by: Sequence[str]) -> list[Summary]:

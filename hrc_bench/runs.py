@@ -25,21 +25,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from hrc_bench.cards import TaskCard, load_card
+from hrc_bench.cards import TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_json
 from hrc_bench.protocol import _git_commit, evaluate, results_file, run_episode, sb3_policy
 
 ALGOS = {"dqfd": "DQfD (demonstrations, pre-training, n-step, margin loss)", "dqn": "DQN (no demonstrations)"}
 METHOD_NAMES = {"dqfd": "DQfD", "dqn": "DQN"}
 CHECKPOINT_EVERY = 10  # episodes
-
-
-def slug(task_id: str) -> str:
-    """``HRC/LetterAssembly-v0`` -> ``letter_assembly``."""
-    import re
-
-    name = task_id.split("/", 1)[-1].rsplit("-v", 1)[0]
-    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
 
 
 def hyperparams_dir() -> Path:

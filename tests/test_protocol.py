@@ -10,20 +10,9 @@ import hrc_bench
 from hrc_bench import protocol
 from hrc_bench.cards import load_card
 from hrc_bench.policies import ExpertPolicy, RandomPolicy
+from hrc_bench.scoring import REQUIRED_KEYS
 
-REQUIRED = {
-    "task",
-    "task_version",
-    "protocol_revision",
-    "policy",
-    "train_seed",
-    "eval_seed",
-    "human",
-    "episode",
-    "return",
-    "length",
-    "success",
-}
+REQUIRED = set(REQUIRED_KEYS)  # what scoring and the leaderboard need of every record
 
 
 def test_plan_covers_seeds_humans_products():

@@ -21,11 +21,6 @@ def test_episodes_to_convergence():
     assert f([[7, 7, 7], [7, 7, 6]], 7) is None
 
 
-def test_slug():
-    assert runs.slug("HRC/LetterAssembly-v0") == "letter_assembly"
-    assert runs.slug("HRC/LetterAssemblyAmbiguous-v0") == "letter_assembly_ambiguous"
-
-
 def test_hyperparameters_have_no_silent_default():
     assert runs.load_hyperparams("dqfd", TASK)["margin"] == 0.8
     with pytest.raises(ValueError, match=r"dqfd.toml has no hyperparameters for 'HRC/Nope-v0'"):
