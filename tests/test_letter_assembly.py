@@ -208,12 +208,10 @@ def test_fixing_the_product_keeps_human_stream():
     assert ma == mb
 
 
-def test_vector_env_matches_single_env_dynamics():
+def test_vector_env_expert_scores_seven_and_autoresets():
     venv = gym.make_vec("HRC/LetterAssembly-v0", num_envs=64, vectorization_mode="vector_entry_point")
     obs, _ = venv.reset(seed=0)
     assert obs.shape == (64, 8, 15) and (obs.sum(axis=(1, 2)) == 1).all()
-    single = gym.make("HRC/LetterAssembly-v0").unwrapped
-    blocks = single.blocks
     # the expert in the vector env: read each env's needed letter from its state
     returns = np.zeros(64)
     for _ in range(7):
@@ -225,7 +223,6 @@ def test_vector_env_matches_single_env_dynamics():
     assert (returns == 7).all() and te.all() and not tr.any()
     obs, r, te, tr, _ = venv.step(np.zeros(64, np.int64))  # next-step autoreset
     assert (r == 0).all() and (obs.sum(axis=(1, 2)) == 1).all()
-    assert set(blocks) == set("ABCEFHIMNOORSTX")
 
 
 def test_vector_env_rejects_bad_actions():

@@ -180,7 +180,13 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         self._assembly: list[int] = []
         self._product = self.products[0]
         self._rejections_in_a_row = 0
-        self._counts = {"rejections": 0, "invalid_offers": 0, "human_fetches": 0, "mistakes": 0}
+        self._counts = {
+            "rejections": 0,
+            "invalid_offers": 0,
+            "human_fetches": 0,
+            "mistakes": 0,
+            "wrong_accepted": 0,
+        }
 
     # -- helpers -------------------------------------------------------------------------------------------
 
@@ -252,6 +258,7 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         else:
             accepted, mistake = self.human.respond(self.blocks[block], needed, self._human_rng)
             self._counts["mistakes"] += mistake
+            self._counts["wrong_accepted"] += accepted and mistake
             if accepted:
                 response = "accept"
                 accept = 1.0
@@ -271,7 +278,12 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
                         self._place(own)
 
         complete = len(self._assembly) == len(self._product)
-        dead_end = not complete and self._free_block(self._product[len(self._assembly)]) is None
+        # Only a wrong part accepted by mistake can use up a block a later letter needs.
+        dead_end = (
+            self._counts["wrong_accepted"] > 0
+            and not complete
+            and self._free_block(self._product[len(self._assembly)]) is None
+        )
         terminated = complete or dead_end
         word = self.word
         correct = complete and word == self._product
