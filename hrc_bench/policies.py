@@ -21,11 +21,10 @@ class Policy(Protocol):
 
 def next_block(env: Any) -> int:
     """The first unused block with the letter the person needs next (LetterAssembly)."""
-    needed = env._product[len(env._assembly)]
-    block = env._free_block(needed)
-    if block is None:
-        raise RuntimeError(f"no free block {needed!r} is left; the episode is at a dead end")
-    return int(block)
+    blocks = env.free_blocks(env.needed_letter)
+    if not blocks:
+        raise RuntimeError(f"no free block {env.needed_letter!r} is left; the episode is at a dead end")
+    return blocks[0]
 
 
 class RandomPolicy:
@@ -72,7 +71,7 @@ class NoisyDemonstrator:
 
     def __call__(self, obs: Any, env: Any = None) -> Any:
         if self.rng.random() < self.error_rate:
-            free = [i for i, used in enumerate(env._used) if not used]
+            free = env.free_blocks()
             return np.int64(free[self.rng.integers(len(free))])
         return np.int64(next_block(env))
 

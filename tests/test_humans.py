@@ -29,11 +29,7 @@ def test_mistake_rate_in_the_env(rate):
         if rng.random() < 0.5:
             action, right = next_block(u), True
         else:
-            free = [
-                i
-                for i, used in enumerate(u._used)
-                if not used and u.blocks[i] != u._product[len(u._assembly)]
-            ]
+            free = [i for i in u.free_blocks() if u.blocks[i] != u.needed_letter]
             action, right = free[rng.integers(len(free))], False
         _, _, te, tr, info = env.step(np.int64(action))
         if right:

@@ -206,6 +206,22 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         """The letters assembled so far."""
         return "".join(self.blocks[i] for i in self._assembly)
 
+    # What the person knows, for privileged policies (a scripted expert, a demonstrator):
+
+    @property
+    def product(self) -> str:
+        """The product the person intends this episode."""
+        return self._product
+
+    @property
+    def needed_letter(self) -> str:
+        """The letter the person needs next."""
+        return self._product[len(self._assembly)]
+
+    def free_blocks(self, letter: str | None = None) -> list[int]:
+        """Indices of the unused blocks (with ``letter``, if given), lowest first."""
+        return [i for i, b in enumerate(self.blocks) if not self._used[i] and (letter is None or b == letter)]
+
     # -- gymnasium API -------------------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
