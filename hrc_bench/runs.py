@@ -4,7 +4,8 @@ A run of one algorithm on one task at one budget writes, under ``OUT/<algo>/<tas
 
 - ``seed<k>/config.json``: resolved hyperparameters, budget, the exact command, the commit;
 - ``seed<k>/checkpoint/``: model, replay buffer and progress, every few episodes (atomically);
-  a killed run started again with the same command resumes from there;
+  a killed run started again with the same command resumes from there (reseeded from the
+  episode reached, so it is reproducible, but its later episodes differ from an uninterrupted run's);
 - ``seed<k>/model.zip``, ``seed<k>/curve.json`` (per-episode training return, epsilon and
   greedy return per product), ``seed<k>/eval.json`` (the protocol's episode records);
 
@@ -165,6 +166,9 @@ def train_seed(
         model = cls.load(ckpt / "model.zip", env=env, device="cpu")
         model.set_logger(configure(str(run_dir / "logs"), ["csv"]))
         model.load_replay_buffer(ckpt / "buffer.pkl")
+        # Reseed from the point reached, so a resumed run is reproducible (though not the same
+        # episodes as a run that was never interrupted: the env's generator state is not saved).
+        model.set_random_seed(seed * 100_003 + progress_state["episodes"])
         elapsed = progress_state["wall_time_s"]
     else:
         model = _make_model(algo, hp, env, episodes, seed)
