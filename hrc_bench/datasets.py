@@ -79,26 +79,17 @@ def _episode_buffers(task_id: str, tier: str) -> list[Any]:
     for i in range(n):
         seed = DEMO_SEED + i
         product = products[i % len(products)]
-        # Record the episode by replaying the demonstrator's actions: observations before each step.
-        _, _, _, actions = run_episode(env, demonstrator, seed, {"product": product})
-        obs, _ = env.reset(seed=seed, options={"product": product})
-        observations, rewards, terms, truncs = [obs], [], [], []
-        for action in actions:
-            obs, reward, terminated, truncated, _ = env.step(np.int64(action))
-            observations.append(obs)
-            rewards.append(float(reward))
-            terms.append(bool(terminated))
-            truncs.append(bool(truncated))
+        ep = run_episode(env, demonstrator, seed, {"product": product})
         buffers.append(
             EpisodeBuffer(
                 id=i,
                 seed=seed,
                 options={"product": product},
-                observations=np.stack(observations),
-                actions=np.asarray(actions, np.int64),
-                rewards=rewards,
-                terminations=terms,
-                truncations=truncs,
+                observations=np.stack(ep.observations),
+                actions=np.asarray(ep.actions, np.int64),
+                rewards=ep.rewards,
+                terminations=ep.terminations,
+                truncations=ep.truncations,
             )
         )
     env.close()

@@ -80,26 +80,39 @@ def sb3_policy(model: Any) -> Callable[[Any], Any]:
     return act
 
 
-def run_episode(
-    env: gym.Env,
-    policy: Any,
-    seed: int,
-    options: dict[str, Any] | None = None,
-) -> tuple[float, int, dict[str, Any], list[int]]:
-    """One episode: (return, length, last info, actions)."""
+@dataclass
+class Episode:
+    """One rolled-out episode: its return and length, the last info, and the trajectory."""
+
+    ret: float
+    length: int
+    info: dict[str, Any]
+    actions: list[int]
+    observations: list[Any]  # length + 1: the reset observation, then one per step
+    rewards: list[float]
+    terminations: list[bool]
+    truncations: list[bool]
+
+
+def run_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any] | None = None) -> Episode:
+    """Roll out one episode of ``policy`` from ``reset(seed=seed, options=options)``."""
     if hasattr(policy, "reset"):
         policy.reset(seed)
     privileged = getattr(policy, "privileged", False)
     obs, info = env.reset(seed=seed, options=options)
-    total, length, actions = 0.0, 0, []
+    ep = Episode(0.0, 0, info, [], [obs], [], [], [])
     while True:
         action = policy(obs, env=env.unwrapped) if privileged else policy(obs)
-        actions.append(int(np.asarray(action).reshape(())))
-        obs, reward, terminated, truncated, info = env.step(action)
-        total += float(reward)
-        length += 1
+        ep.actions.append(int(np.asarray(action).reshape(())))
+        obs, reward, terminated, truncated, ep.info = env.step(action)
+        ep.observations.append(obs)
+        ep.rewards.append(float(reward))
+        ep.terminations.append(bool(terminated))
+        ep.truncations.append(bool(truncated))
+        ep.ret += float(reward)
+        ep.length += 1
         if terminated or truncated:
-            return total, length, info, actions
+            return ep
 
 
 def evaluate(
@@ -129,7 +142,8 @@ def evaluate(
         if ep.human not in envs:
             envs[ep.human] = gym.make(env_id, human=ep.human)
         options = None if ep.product is None else {"product": ep.product}
-        ret, length, info, _ = run_episode(envs[ep.human], policy, ep.reset_seed, options)
+        episode = run_episode(envs[ep.human], policy, ep.reset_seed, options)
+        ret, length, info = episode.ret, episode.length, episode.info
         record: dict[str, Any] = {
             "task": env_id,
             "task_version": card.version,

@@ -69,7 +69,7 @@ def algo_class(algo: str) -> Any:
 def greedy_returns(model: Any, env: gym.Env, products: tuple[str, ...]) -> list[float]:
     """Return of the greedy policy on each product with the env's (oracle) person."""
     policy = sb3_policy(model)
-    return [run_episode(env, policy, seed=0, options={"product": p})[0] for p in products]
+    return [run_episode(env, policy, seed=0, options={"product": p}).ret for p in products]
 
 
 def episodes_to_convergence(greedy: list[list[float]], target: float) -> int | None:
