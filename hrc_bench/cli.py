@@ -157,12 +157,9 @@ def cmd_datasets(args: argparse.Namespace) -> None:
         if args.action == "build":
             try:
                 path = datasets.build(args.task, tier, overwrite=args.overwrite)
-            except FileExistsError as e:
-                if args.overwrite:
-                    raise
-                print(
-                    f"{datasets.dataset_id(args.task, tier)}: already built ({e.args[0].split(' at ')[1].split(';')[0]})"
-                )
+            except FileExistsError:
+                did = datasets.dataset_id(args.task, tier)
+                print(f"{did}: already built at {datasets.datasets_root() / did} (--overwrite rebuilds it)")
                 continue
             print(f"built {datasets.dataset_id(args.task, tier)} at {path}")
         else:
