@@ -67,6 +67,7 @@ class TaskCard:
     train_seeds: tuple[int, ...]
     eval_seeds: tuple[int, ...]
     episodes_per_product: int
+    """Evaluation episodes per eval seed, human and condition (``episodes_per_condition`` in TOML)."""
     primary_metric: str
     primary_max: float
     secondary_metrics: tuple[str, ...]
@@ -74,6 +75,12 @@ class TaskCard:
     normalization: dict[str, Any]
     reference: dict[str, Any] = field(default_factory=dict)
     vector_entry_point: str | None = None
+    condition: str = "product"
+    """The reset option that the protocol varies (``product``, ``start``, ...)."""
+    conditions: tuple[Any, ...] | None = None
+    """Its values, each evaluated equally often (``None``: ``kwargs[condition + "s"]`` if any)."""
+    eval_humans: tuple[str, ...] | None = None
+    """Who is present in evaluation episodes (``None``: the held-out test profiles)."""
 
     @property
     def version(self) -> int:
@@ -191,7 +198,12 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         setting=_get(protocol, "setting", str, where_p),
         train_seeds=_int_list(protocol, "train_seeds", where_p),
         eval_seeds=_int_list(protocol, "eval_seeds", where_p),
-        episodes_per_product=_get(protocol, "episodes_per_product", int, where_p),
+        episodes_per_product=_get(
+            protocol,
+            "episodes_per_condition" if "episodes_per_condition" in protocol else "episodes_per_product",
+            int,
+            where_p,
+        ),
         primary_metric=_get(protocol, "primary_metric", str, where_p),
         primary_max=float(_get(protocol, "primary_max", (int, float), where_p)),
         secondary_metrics=_str_list(protocol, "secondary_metrics", where_p),
@@ -199,6 +211,9 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         normalization=dict(data.get("normalization", {})),
         reference=dict(data.get("reference", {})),
         vector_entry_point=task.get("vector_entry_point"),
+        condition=protocol.get("condition", "product"),
+        conditions=tuple(_get(protocol, "conditions", list, where_p)) if "conditions" in protocol else None,
+        eval_humans=_str_list(protocol, "eval_humans", where_p) if "eval_humans" in protocol else None,
     )
     if set(card.train_seeds) & set(card.eval_seeds):
         raise CardError(

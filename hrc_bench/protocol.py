@@ -38,12 +38,13 @@ def episode_seed(eval_seed: int, episode: int) -> int:
 
 @dataclass(frozen=True)
 class EvalEpisode:
-    """One evaluation episode of a protocol: which seed, person and product."""
+    """One evaluation episode of a protocol: which seed, person and condition (product, start...)."""
 
     eval_seed: int
     episode: int
     human: str
-    product: str | None
+    product: Any
+    """The value of the card's ``condition`` reset option (``None``: the task has none)."""
 
     @property
     def reset_seed(self) -> int:
@@ -53,14 +54,18 @@ class EvalEpisode:
 def episodes(
     card: TaskCard,
     humans: tuple[str, ...] | None = None,
-    products: tuple[str, ...] | None = None,
+    products: tuple[Any, ...] | None = None,
 ) -> Iterator[EvalEpisode]:
-    """The protocol's evaluation episodes: every eval seed x test human x product x repeat."""
-    humans = card.test_humans if humans is None else humans
+    """The protocol's evaluation episodes: every eval seed x human x condition x repeat.
+
+    ``humans`` defaults to the card's evaluation humans; ``products`` to the card's condition
+    values (the products, the start poses, ...).
+    """
+    humans = eval_humans(card) if humans is None else humans
     if products is None:
-        products = tuple(card.kwargs.get("products", ()))
-    # Tasks with products evaluate each equally often; others have one unnamed "product".
-    plan: tuple[str | None, ...] = products or (None,)
+        products = conditions(card)
+    # Tasks with conditions evaluate each equally often; others have one unnamed condition.
+    plan: tuple[Any, ...] = products or (None,)
     for eval_seed in card.eval_seeds:
         i = 0
         for human in humans:
@@ -68,6 +73,20 @@ def episodes(
                 for _ in range(card.episodes_per_product):
                     yield EvalEpisode(eval_seed, i, human, product)
                     i += 1
+
+
+def eval_humans(card: TaskCard, env_id: str | None = None) -> tuple[str, ...]:
+    """Who is present in evaluation episodes: the card's ``eval_humans``, else its test profiles."""
+    if card.eval_humans is not None:
+        return card.eval_humans
+    return card.humans_for(env_id or card.id)[1]
+
+
+def conditions(card: TaskCard) -> tuple[Any, ...]:
+    """The values of the card's condition option, each evaluated equally often."""
+    if card.conditions is not None:
+        return card.conditions
+    return tuple(card.kwargs.get(card.condition + "s", ()))
 
 
 def sb3_policy(model: Any) -> Callable[[Any], Any]:
@@ -87,7 +106,7 @@ class Episode:
     ret: float
     length: int
     info: dict[str, Any]
-    actions: list[int]
+    actions: list[Any]  # ints for discrete actions, float arrays otherwise
     observations: list[Any]  # length + 1: the reset observation, then one per step
     rewards: list[float]
     terminations: list[bool]
@@ -103,7 +122,8 @@ def run_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any] | 
     ep = Episode(0.0, 0, info, [], [obs], [], [], [])
     while True:
         action = policy(obs, env=env.unwrapped) if privileged else policy(obs)
-        ep.actions.append(int(np.asarray(action).reshape(())))
+        a = np.asarray(action)
+        ep.actions.append(int(a) if a.ndim == 0 and a.dtype.kind in "iub" else a.copy())
         obs, reward, terminated, truncated, ep.info = env.step(action)
         ep.observations.append(obs)
         ep.rewards.append(float(reward))
@@ -127,21 +147,23 @@ def evaluate(
 ) -> list[dict[str, Any]]:
     """Evaluate ``policy`` under the protocol; return one flat record per episode.
 
-    ``humans`` defaults to the card's held-out test profiles; ``env_id`` to the card's task.
+    ``humans`` defaults to the card's evaluation humans (its held-out test profiles unless it
+    names ``eval_humans``); ``env_id`` to the card's task.
     """
     card = load_card(card) if isinstance(card, str) else card
     env_id = env_id or card.id
     probe = gym.make(env_id)
-    products = getattr(probe.unwrapped, "products", None)  # a variant may have its own products
+    # A variant may have its own products.
+    products = getattr(probe.unwrapped, card.condition + "s", None) if card.conditions is None else None
     probe.close()
-    humans = card.humans_for(env_id)[1] if humans is None else humans
+    humans = eval_humans(card, env_id) if humans is None else humans
     plan = list(episodes(card, humans, None if products is None else tuple(products)))
     envs: dict[str, gym.Env] = {}
     records = []
     for ep in tqdm(plan, desc=f"evaluate {policy_id}", disable=not progress, unit="ep"):
         if ep.human not in envs:
             envs[ep.human] = gym.make(env_id, human=ep.human)
-        options = None if ep.product is None else {"product": ep.product}
+        options = None if ep.product is None else {card.condition: ep.product}
         episode = run_episode(envs[ep.human], policy, ep.reset_seed, options)
         ret, length, info = episode.ret, episode.length, episode.info
         record: dict[str, Any] = {
@@ -153,12 +175,12 @@ def evaluate(
             "eval_seed": ep.eval_seed,
             "human": ep.human,
             "episode": ep.episode,
-            "product": ep.product,
+            card.condition: ep.product,
             "return": ret,
             "length": length,
             "success": bool(info.get("is_success", False)),
         }
-        for metric in card.secondary_metrics:
+        for metric in (card.primary_metric, *card.secondary_metrics):
             if metric not in record and metric in info:
                 record[metric] = info[metric]
         records.append(record)
