@@ -152,6 +152,11 @@ def cmd_train(args: argparse.Namespace) -> None:
 def cmd_datasets(args: argparse.Namespace) -> None:
     from hrc_bench import datasets
 
+    if args.task.startswith("HRC/StationAssist"):  # image demonstrations D1..D4 in their own format
+        from hrc_bench import station_datasets
+
+        station_datasets.cli(args.action, args.task, args.tier, args.overwrite)
+        return
     tiers = list(datasets.TIERS) if args.tier == "all" else [args.tier]
     for tier in tiers:
         if args.action == "build":
@@ -243,7 +248,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("datasets", help="build or verify a task's demonstration datasets (Minari)")
     p.add_argument("action", choices=["build", "verify"])
     p.add_argument("--task", required=True)
-    p.add_argument("--tier", default="all", help="expert, non-expert, or all (default)")
+    p.add_argument(
+        "--tier", default="all", help="expert, non-expert, or all (default); StationAssist: D1..D4 or all"
+    )
     p.add_argument("--overwrite", action="store_true", help="rebuild datasets that exist")
     p.set_defaults(func=cmd_datasets)
 

@@ -40,7 +40,10 @@ class RandomPolicy:
         self.rng = np.random.default_rng(seed)
 
     def __call__(self, obs: Any, env: Any = None) -> Any:
-        return np.int64(self.rng.integers(self.action_space.n))
+        if hasattr(self.action_space, "n"):
+            return np.int64(self.rng.integers(self.action_space.n))
+        low, high = self.action_space.low, self.action_space.high
+        return self.rng.uniform(low, high).astype(self.action_space.dtype)
 
 
 class ExpertPolicy:
@@ -76,6 +79,34 @@ class NoisyDemonstrator:
         return np.int64(next_block(env))
 
 
+class ScriptedCollector:
+    """WarehouseCollect's scripted controller (the 1): drives to the nearest remaining box.
+
+    It knows where the boxes are (privileged), turns on the spot toward the nearest one, drives
+    to it steering in proportion to the heading error, and backs off from walls it bumps into:
+    the joystick helper's steering without its noise, all the time.
+    """
+
+    privileged = True
+
+    def __init__(self) -> None:
+        from hrc_bench.humans.joystick_helper import JoystickHelper, JoystickHelperProfile
+
+        self.helper = JoystickHelper(JoystickHelperProfile(name="scripted"))
+
+    def reset(self, seed: int) -> None:
+        self.helper.reset(np.random.default_rng(seed))
+
+    def __call__(self, obs: Any, env: Any = None) -> Any:
+        pose = env.robot_pose()
+        boxes = env.remaining_boxes()
+        if not boxes:
+            return np.array([0.5, 0.5], dtype=np.float32)
+        self.helper.observe(pose, boxes)
+        left, right = self.helper.command(pose, boxes, env.last_observation)
+        return np.array([(left + 1) / 2, (right + 1) / 2], dtype=np.float32)
+
+
 BUILTIN = ("random", "expert")
 
 
@@ -84,5 +115,5 @@ def builtin_policy(name: str, env: Any) -> Any:
     if name == "random":
         return RandomPolicy(env.action_space)
     if name == "expert":
-        return ExpertPolicy()
+        return ScriptedCollector() if hasattr(env.unwrapped, "remaining_boxes") else ExpertPolicy()
     raise ValueError(f"unknown built-in policy {name!r}; known: {', '.join(BUILTIN)}")

@@ -121,6 +121,32 @@ def stratified_bootstrap_ci(
     return float(lo), float(hi)
 
 
+def paired_difference(
+    a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray, n_resamples: int = 2000, seed: int = 0
+) -> dict[str, Any]:
+    """Mean of the paired differences ``a - b`` (one pair per run), its 95% bootstrap CI, and relative change.
+
+    ``relative`` is ``(mean(a) - mean(b)) / mean(b)`` (``None`` when ``mean(b)`` is 0), as the
+    study reports "+30% efficacy". Pairs are resampled together (a paired bootstrap).
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape or a.ndim != 1 or a.size == 0:
+        raise ValueError(
+            f"a and b must be 1-D arrays of the same, non-zero length, got {a.shape} and {b.shape}"
+        )
+    diff = a - b
+    lo, hi = stratified_bootstrap_ci(diff, mean, n_resamples=n_resamples, seed=seed, vectorized=True)
+    base = float(b.mean())
+    return {
+        "n": int(a.size),
+        "mean": float(diff.mean()),
+        "ci": [lo, hi],
+        "relative": None if base == 0 else float(diff.mean() / base),
+        "with": a.tolist(),
+        "without": b.tolist(),
+    }
+
+
 def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
     """rliable's P(X > Y): mean over tasks of ``P(x > y) + 0.5 P(x = y)`` for a random run of each.
 

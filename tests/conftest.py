@@ -1,5 +1,10 @@
 from __future__ import annotations
 
+import os
+
+# Headless rendering for MuJoCo tasks; must be set before anything imports mujoco.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 import pytest
 
 

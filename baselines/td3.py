@@ -1,0 +1,52 @@
+"""TD3 on HRC/WarehouseCollect-v0, the Hu-bot study's Setup I: validation stages, best-stage selection.
+
+    python baselines/td3.py --task HRC/WarehouseCollect-v0 [--seeds 0-9] [--budget smoke|full] [--out DIR]
+
+Each run learns alone for the budget's steps, validated after every stage by one episode from
+each start pose; its best stage is inspected (quality class, behaviour problems) and goes
+through the protocol's final test. Writes run folders under DIR/td3/warehouse_collect/<budget>/
+and the results file DIR/submissions/td3_warehouse_collect_<budget>.json. A killed run, started
+again with the same command, resumes from its last stage. Then run baselines/td3_human.py for
+Setup II on the imperfect runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from hrc_bench.cli import EXIT_USAGE, UsageError, parse_seeds
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", default="HRC/WarehouseCollect-v0", help="task id")
+    parser.add_argument(
+        "--seeds", default=None, help="runs' train seeds, e.g. 0-9 (default: the budget's runs)"
+    )
+    parser.add_argument(
+        "--budget", default="smoke", choices=["smoke", "full"], help="budget tier of the task card"
+    )
+    parser.add_argument("--out", default="runs", help="output folder")
+    parser.add_argument(
+        "--publish", action="store_true", help="also copy the results to leaderboards/submissions"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    args = parser.parse_args(argv)
+
+    from hrc_bench.cards import CardError
+    from hrc_bench.stage_runs import run_setup_i
+
+    try:
+        seeds = None if args.seeds is None else parse_seeds(args.seeds)
+        path = run_setup_i(args.task, seeds, args.budget, Path(args.out), not args.no_progress, args.publish)
+    except (UsageError, CardError, ValueError, FileNotFoundError) as e:
+        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,395 @@
+"""The scripted assembler: the person of the vehicle-assembly (station) study, and its joystick demonstrator.
+
+A person assembles a model vehicle held by a robot: four wheels and two bumpers, in four
+sub-assemblies (left wheels, right wheels, front bumper, rear bumper). For each one the
+person fetches its parts from the tray, waits until the chassis is at their station for it,
+brings their hands to the chassis and installs the parts one by one. The person works only
+while the chassis is at that station and still; if it moves away they pull their hands back.
+While the chassis moves and the person is idle, a hand sometimes reaches toward it (the
+study's hazard: the robot must stop).
+
+Personal preferences, in :class:`AssemblerProfile`: the sub-assembly order, the preferred
+station poses (an offset to the task's stations), working speed, the switching time ``dt``
+between parts or tools and the joystick, and how often a hand approaches the moving chassis.
+
+:class:`JoystickDemonstrator` is the same person teaching: after fetching the next parts
+(and switching to the joystick, ``dt``) they drive the robot to their station and stop it
+there, and they let go of the joystick when their own hand nears the moving chassis.
+
+Hand positions are in the renderer's design coordinates (pixels of an 800 x 300 image); the
+env passes what the person sees (:class:`Scene`) and animates nothing itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+SUBASSEMBLIES = ("left wheels", "right wheels", "front bumper", "rear bumper")
+"""Sub-assembly ``i`` is done at station ``i + 1`` (action ``i + 1`` of the env)."""
+PARTS = ("wheel FL", "wheel RL", "wheel FR", "wheel RR", "front bumper", "rear bumper")
+SUBASSEMBLY_PARTS = ((0, 1), (2, 3), (4,), (5,))
+"""The parts of each sub-assembly, installed in this order."""
+
+DEMONSTRATOR_STREAM = 0x44454D4F  # the demonstrator's own noise: a separate stream of the episode seed
+
+PHASES = ("fetch", "carry", "wait", "to_work", "work", "done")
+
+
+@dataclass(frozen=True)
+class AssemblerProfile:
+    """Parameters of a simulated assembler (one operator)."""
+
+    name: str
+    """Profile name, as given to ``gym.make(..., human=name)``."""
+    order: tuple[int, ...] = (0, 1, 2, 3)
+    """Sub-assembly indices in the order the person does them (see ``SUBASSEMBLIES``)."""
+    station_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Where this person likes the chassis: metres added to every station's (x, y, z)."""
+    station_yaw: float = 0.0
+    """Degrees added to every station's yaw."""
+    comfort: tuple[float, float] = (0.04, 25.0)
+    """The person works with the chassis this close (m, degrees) to their station."""
+    work_time: float = 6.0
+    """Seconds to install one part (mean)."""
+    work_jitter: float = 0.15
+    """Relative standard deviation of each part's installation time (log-normal)."""
+    switch_time: float = 1.5
+    """``dt``: seconds to switch hands between parts or tools and the joystick (mean)."""
+    switch_jitter: float = 0.15
+    """Standard deviation of each switch, seconds."""
+    fetch_time: float = 1.0
+    """Seconds to reach from the chassis to the tray for the next parts."""
+    approach_rate: float = 0.0
+    """Per second, while the chassis moves and the person is idle: a hand reaches toward it."""
+    approach_time: float = 1.2
+    """Seconds for an approaching hand to reach the chassis (and as long to withdraw)."""
+    dwell_time: float = 0.8
+    """Seconds the approaching hand stays at the chassis."""
+
+    def __post_init__(self) -> None:
+        if sorted(self.order) != list(range(len(SUBASSEMBLIES))):
+            raise ValueError(f"order must be a permutation of 0..{len(SUBASSEMBLIES) - 1}, got {self.order}")
+        if len(self.station_offset) != 3:
+            raise ValueError(f"station_offset must be (x, y, z) in metres, got {self.station_offset}")
+        for key in ("work_time", "switch_time", "fetch_time", "approach_time", "dwell_time"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"{key} must be a positive number of seconds, got {getattr(self, key)}")
+        for key in ("work_jitter", "switch_jitter", "approach_rate"):
+            if not getattr(self, key) >= 0:
+                raise ValueError(f"{key} must be non-negative, got {getattr(self, key)}")
+
+
+NAMED: dict[str, AssemblerProfile] = {
+    p.name: p
+    for p in (
+        # train: the demonstrators of D1..D4 and the people a policy may be tuned on
+        AssemblerProfile("steady", approach_rate=0.1),
+        AssemblerProfile("quick", work_time=4.5, switch_time=1.3, fetch_time=0.8, approach_rate=0.1),
+        AssemblerProfile("reachy", work_time=5.5, switch_time=1.6, approach_rate=0.2),
+        AssemblerProfile("tall", station_offset=(0.0, 0.02, 0.03), work_time=6.5, approach_rate=0.1),
+        AssemblerProfile("bumpers-first", order=(2, 3, 0, 1), approach_rate=0.1),
+        # held-out test: other speeds, switching times, reach habits and stations
+        AssemblerProfile("slow", work_time=8.0, switch_time=1.8, fetch_time=1.3, approach_rate=0.1),
+        AssemblerProfile("hasty", work_time=4.0, switch_time=1.2, approach_rate=0.25),
+        AssemblerProfile(
+            "short", station_offset=(0.02, -0.015, -0.025), station_yaw=4.0, work_time=5.0, approach_rate=0.2
+        ),
+    )
+}
+TRAIN = ("steady", "quick", "reachy", "tall", "bumpers-first")
+TEST = ("slow", "hasty", "short")
+
+
+def assembler_profile_names() -> tuple[str, ...]:
+    return tuple(NAMED)
+
+
+def get_assembler_profile(human: str | AssemblerProfile) -> AssemblerProfile:
+    """A named profile (or a profile passed through); a one-line ``ValueError`` for an unknown name."""
+    if isinstance(human, AssemblerProfile):
+        return human
+    if not isinstance(human, str):
+        raise TypeError(f"human must be a profile name or an AssemblerProfile, got {type(human).__name__}")
+    if human not in NAMED:
+        raise ValueError(
+            f"unknown assembler profile {human!r}; known profiles: {', '.join(NAMED)} "
+            "(or pass an hrc_bench.humans.assembler.AssemblerProfile)"
+        )
+    return NAMED[human]
+
+
+@dataclass
+class Scene:
+    """What the person perceives, in design pixels: where things are and what the chassis does."""
+
+    rest: np.ndarray  # (2, 2) where each hand rests (and holds the joystick, off camera)
+    tray: np.ndarray  # (6, 2) tray slot of each part
+    mounts: np.ndarray  # (6, 2) where each part goes on the chassis, now
+    chassis_center: np.ndarray  # (2,)
+    at_station: int  # 1..K: the chassis is at this station of the person's (within comfort); 0: none
+    moving: bool  # the chassis moved this step
+
+
+def _min_jerk(tau: float) -> float:
+    tau = min(max(tau, 0.0), 1.0)
+    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+
+
+@dataclass
+class _Hand:
+    start: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    t0: float = 0.0
+    duration: float = 1.0
+    pos: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+    def go(self, t: float, duration: float) -> None:
+        self.start, self.t0, self.duration = self.pos.copy(), t, duration
+
+    def track(self, t: float, target: np.ndarray) -> float:
+        """Move along a minimum-jerk path toward a (possibly moving) target; return progress 0..1."""
+        tau = (t - self.t0) / self.duration
+        self.pos = self.start + (target - self.start) * _min_jerk(tau)
+        return min(tau, 1.0)
+
+
+class ScriptedAssembler:
+    """Maps what the person perceives (:class:`Scene`) to what they do: hand motion, parts, work.
+
+    The simulator owns no generator: the env passes its human stream, so the person's noise
+    is reproducible from ``reset(seed=...)`` and independent of the world's.
+    """
+
+    def __init__(self, profile: AssemblerProfile) -> None:
+        self.profile = profile
+        self.hands = [_Hand(), _Hand()]
+        self.held = [-1, -1]  # part held in each hand, -1 none
+        self.installed = np.zeros(len(PARTS), bool)
+        self.on_tray = np.ones(len(PARTS), bool)
+        self.step_index = 0  # index into profile.order
+        self.part_index = 0  # index into the current sub-assembly's parts
+        self.phase = "fetch"
+        self.t = 0.0
+        self.phase_t0 = 0.0
+        self.progress = 0.0  # seconds of work on the current part
+        self.approach = ""  # "", "reach", "dwell", "withdraw"
+        self.approach_t0 = 0.0
+        self._work_times = np.zeros(len(PARTS))
+        self._switch = 1.0
+        self._tremor_phase = np.zeros(4)
+
+    # -- what the person needs ----------------------------------------------------------------------------
+
+    @property
+    def subassembly(self) -> int:
+        """The sub-assembly the person is on (index into ``SUBASSEMBLIES``); -1 when done."""
+        if self.step_index >= len(self.profile.order):
+            return -1
+        return self.profile.order[self.step_index]
+
+    @property
+    def needed_station(self) -> int:
+        """The station (1..K) the person needs for the current sub-assembly; 0 when done."""
+        return self.subassembly + 1
+
+    @property
+    def parts(self) -> tuple[int, ...]:
+        return SUBASSEMBLY_PARTS[self.subassembly] if self.subassembly >= 0 else ()
+
+    @property
+    def ready(self) -> bool:
+        """The person holds the next parts (the checkpoint is reached) and waits for the chassis."""
+        return self.phase in ("carry", "wait")
+
+    @property
+    def engaged(self) -> bool:
+        """Hands on their way to, or at, the chassis for work."""
+        return self.phase in ("to_work", "work")
+
+    # -- episode ------------------------------------------------------------------------------------------
+
+    def reset(self, rng: np.random.Generator, scene: Scene) -> None:
+        p = self.profile
+        self.held = [-1, -1]
+        self.installed[:] = False
+        self.on_tray[:] = True
+        self.step_index = self.part_index = 0
+        self.t = self.progress = 0.0
+        self.approach = ""
+        self._work_times = p.work_time * np.exp(rng.normal(0.0, p.work_jitter, len(PARTS)))
+        self._tremor_phase = rng.uniform(0.0, 2 * np.pi, 4)
+        for hand, rest in zip(self.hands, scene.rest, strict=True):
+            hand.pos = rest.astype(float).copy()
+        self._enter("fetch", p.fetch_time)
+
+    def _enter(self, phase: str, duration: float = 1.0) -> None:
+        self.phase, self.phase_t0 = phase, self.t
+        for hand in self.hands:
+            hand.go(self.t, duration)
+
+    def draw_switch(self, rng: np.random.Generator) -> float:
+        p = self.profile
+        return max(0.2, p.switch_time + p.switch_jitter * float(rng.standard_normal()))
+
+    def _hands_for_parts(self) -> list[int]:
+        """Which part each hand handles: both hands for two parts; the right hand alone for one."""
+        parts = self.parts
+        return list(parts) if len(parts) == 2 else [-1, parts[0]] if parts else [-1, -1]
+
+    def step(self, scene: Scene, rng: np.random.Generator, dt: float) -> dict[str, Any]:
+        """Advance the person by ``dt`` seconds; return what they did (plain values)."""
+        p = self.profile
+        self.t += dt
+        picked = False
+        installed = -1
+        started_work = False
+        at_station = scene.at_station == self.needed_station and not scene.moving
+        per_hand = self._hands_for_parts()
+
+        if self.phase == "fetch":
+            tau = 0.0
+            for i, hand in enumerate(self.hands):
+                part = per_hand[i]
+                tau = hand.track(self.t, scene.tray[part] if part >= 0 else scene.rest[i])
+            if tau >= 1.0:
+                for i, part in enumerate(per_hand):
+                    self.held[i] = part
+                    if part >= 0:
+                        self.on_tray[part] = False
+                picked = True
+                self._switch = self.draw_switch(rng)
+                self._enter("carry", self._switch)
+        elif self.phase == "carry":
+            tau = min(hand.track(self.t, scene.rest[i]) for i, hand in enumerate(self.hands))
+            if tau >= 1.0:
+                self._enter("wait")
+        elif self.phase == "wait":
+            self._approach_step(scene, rng, dt)
+            if at_station and not self.approach:
+                self._switch = self.draw_switch(rng)
+                self._enter("to_work", self._switch)
+        elif self.phase == "to_work":
+            if not at_station:
+                self._enter("wait", 0.6)
+            else:
+                tau = min(hand.track(self.t, self._work_point(scene, i)) for i, hand in enumerate(self.hands))
+                if tau >= 1.0:
+                    self._enter("work")
+                    started_work = True
+        elif self.phase == "work":
+            if not at_station:
+                self._enter("wait", 0.6)  # the chassis moved away: pull back, keep the work done so far
+            else:
+                for i, hand in enumerate(self.hands):
+                    hand.pos = self._work_point(scene, i) + self._tool_motion(i)
+                self.progress += dt
+                part = self.parts[self.part_index]
+                if self.progress >= self._work_times[part]:
+                    self.installed[part] = True
+                    installed = part
+                    self.held = [-1 if h == part else h for h in self.held]
+                    self.progress = 0.0
+                    self.part_index += 1
+                    if self.part_index >= len(self.parts):
+                        self.step_index += 1
+                        self.part_index = 0
+                        self._enter("done" if self.subassembly < 0 else "fetch", p.fetch_time)
+        if self.phase in ("wait", "done") and not self.approach:
+            for i, hand in enumerate(self.hands):
+                hand.track(self.t, scene.rest[i])
+        for i, hand in enumerate(self.hands):
+            hand.pos = hand.pos + self._tremor(i, rng)
+        return {
+            "phase": self.phase,
+            "subassembly": self.subassembly,
+            "needed_station": self.needed_station,
+            "picked": picked,
+            "installed": installed,
+            "started_work": started_work,
+            "waiting": self.phase == "wait" and not at_station,
+            "approach": self.approach or "none",
+            "held": list(self.held),
+        }
+
+    def _work_point(self, scene: Scene, hand: int) -> np.ndarray:
+        part = self.held[hand]
+        if part < 0:  # the free hand steadies the chassis next to the other one
+            other = self.held[1 - hand]
+            return scene.mounts[other] + np.array([-28.0 if hand == 0 else 28.0, 18.0])
+        return scene.mounts[part]
+
+    def _tool_motion(self, hand: int) -> np.ndarray:
+        w = 2 * np.pi * (1.7 + 0.3 * hand)
+        phase = self._tremor_phase[hand]
+        return np.array([5.0 * np.sin(w * self.t + phase), 3.0 * np.cos(0.5 * w * self.t + phase)])
+
+    def _tremor(self, hand: int, rng: np.random.Generator) -> np.ndarray:
+        w = 2 * np.pi * 1.3
+        drift = 1.5 * np.array(
+            [
+                np.sin(w * self.t + self._tremor_phase[2 + hand]),
+                np.cos(0.7 * w * self.t + self._tremor_phase[hand]),
+            ]
+        )
+        return drift + rng.normal(0.0, 0.4, 2)
+
+    def _approach_step(self, scene: Scene, rng: np.random.Generator, dt: float) -> None:
+        """The hazard: an idle person's left hand reaches toward the moving chassis, stays, withdraws."""
+        p = self.profile
+        hand = self.hands[0]
+        # One draw per step, always, so the human stream stays aligned whatever the robot does.
+        starts = bool(rng.random() < p.approach_rate * dt)
+        if not self.approach:
+            if starts and scene.moving:
+                self.approach, self.approach_t0 = "reach", self.t
+                hand.go(self.t, p.approach_time)
+            return
+        # toward the chassis edge nearest the person
+        target = scene.chassis_center + np.array([0.0, 30.0])
+        if self.approach == "reach":
+            if hand.track(self.t, target) >= 1.0:
+                self.approach, self.approach_t0 = "dwell", self.t
+        elif self.approach == "dwell":
+            hand.pos = target.astype(float).copy()
+            if self.t - self.approach_t0 >= p.dwell_time:
+                self.approach = "withdraw"
+                hand.go(self.t, p.approach_time)
+        elif hand.track(self.t, scene.rest[0]) >= 1.0:
+            self.approach = ""
+
+
+class JoystickDemonstrator:
+    """The assembler teaching by joystick (a privileged policy: it reads the env it drives).
+
+    After fetching the next parts and switching to the joystick (``carry``, ``dt``), it drives
+    the chassis to its station for them and stops it on arrival. It lets go of the joystick
+    (the robot stops at once) when its own hand starts toward the moving chassis, and drives
+    on one switching time after the hand is clear again.
+    """
+
+    privileged = True
+
+    def __init__(self) -> None:
+        self._resume_at: float | None = None
+        self.rng = np.random.default_rng([0, DEMONSTRATOR_STREAM])
+
+    def reset(self, seed: int) -> None:
+        self._resume_at = None
+        self.rng = np.random.default_rng([seed, DEMONSTRATOR_STREAM])
+
+    def __call__(self, obs: Any, env: Any = None) -> np.int64:
+        person: ScriptedAssembler = env.person
+        if person.phase != "wait" or env.at_station() == person.needed_station:
+            return np.int64(0)
+        if env.hazard():
+            self._resume_at = -1.0  # set once the hand is clear
+            return np.int64(0)
+        if self._resume_at is not None:
+            if self._resume_at < 0:
+                self._resume_at = person.t + person.draw_switch(self.rng)
+            if person.t < self._resume_at - 1e-9:
+                return np.int64(0)
+            self._resume_at = None
+        return np.int64(person.needed_station)

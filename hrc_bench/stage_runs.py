@@ -1,0 +1,470 @@
+"""WarehouseCollect's reference runs: TD3 in validation stages, then with and without a human helper.
+
+The Hu-bot study's protocol (Section 4.3), as the task card sets it:
+
+- **Setup I** (``setup_i``): TD3 learns alone for ``steps`` environment steps; after every stage
+  of ``stage_steps`` the policy is validated by one deterministic episode from each of the 7
+  start poses. The best stage (most boxes, then fewest steps) is kept.
+- The best stage is inspected: its quality class (``very good`` 7 boxes and no behaviour
+  problem, ``good`` at least 6, ``bad`` at least 3, ``very bad`` fewer), with behaviour problems
+  named by a watching helper that only watches (``detect_problems``). Runs that are not *very
+  good* are **imperfect**.
+- **Setup II-a** (``setup_ii(with_help=True)``): an imperfect run continues from its best stage
+  for ``help_stages`` stages with a joystick helper in the loop (:class:`~hrc_bench.algos.human_td3.HumanTD3`).
+  **Setup II-b** continues the same run for the same budget without the helper (plain TD3 with
+  its Setup I settings and replay buffer): the control.
+- **Final test** (the protocol's ``evaluate``): the best policy of each run, 3 episodes from
+  each start, the robot alone.
+
+A run writes under ``OUT/td3/warehouse_collect/<budget>/run<k>/``: ``setup_i/`` (``checkpoint/``
+every stage, ``best/`` the best stage's model and buffer, ``stages.json``, ``eval.json``) and
+``setup_iia/`` / ``setup_iib/`` alike. A killed run started again with the same command resumes
+from its last stage (reseeded from the stage reached).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hrc_bench.cards import TaskCard, load_card, slug
+from hrc_bench.io import atomic_write_json
+from hrc_bench.protocol import _git_commit, evaluate, results_file, sb3_policy
+from hrc_bench.runs import load_hyperparams
+
+QUALITY = ("very good", "good", "bad", "very bad")
+METHODS = {
+    "td3": "TD3 (Setup I)",
+    "td3_help": "TD3 + human help (Setup II-a)",
+    "td3_no_help": "TD3 continued without help (Setup II-b)",
+}
+WATCHER_PATIENCE = 15
+"""Steps without progress after which the inspecting helper names a behaviour problem."""
+
+
+def run_seed(seed: int, stage: int = 0) -> int:
+    """The random seed of a run's training from ``stage`` on (a resumed run is reseeded from there)."""
+    return int(np.random.SeedSequence([seed, stage]).generate_state(1)[0] % (2**31))
+
+
+# -- validation and inspection -----------------------------------------------------------------
+def validate(model: Any, env: gym.Env, watch: bool = False) -> dict[str, Any]:
+    """One deterministic episode from each start pose; the stage's metrics (and problems, if ``watch``)."""
+    from hrc_bench.humans.joystick_helper import JoystickHelper, JoystickHelperProfile
+
+    u = env.unwrapped
+    boxes, steps, problems = [], [], []
+    for start in range(len(u.starts)):  # type: ignore[attr-defined]
+        obs, _ = env.reset(seed=start, options={"start": start})
+        watcher = JoystickHelper(JoystickHelperProfile(name="watcher", patience=WATCHER_PATIENCE))
+        watcher.reset(np.random.default_rng(start))
+        watcher.observe(u.robot_pose(), u.remaining_boxes())  # type: ignore[attr-defined]
+        seen: set[str] = set()
+        while True:
+            action, _ = model.predict(obs, deterministic=True)
+            if watch and watcher.act(u.robot_pose(), u.remaining_boxes(), u.last_observation) is not None:  # type: ignore[attr-defined]
+                seen.add(watcher.problem)
+                watcher._release()  # it only watches: note the problem, let the policy go on
+            obs, _, terminated, truncated, info = env.step(action)
+            watcher.observe(u.robot_pose(), u.remaining_boxes())  # type: ignore[attr-defined]
+            if terminated or truncated:
+                break
+        boxes.append(int(info["total_success"]))
+        steps.append(int(info["steps"]))
+        problems.append(sorted(seen))
+    result: dict[str, Any] = {
+        "total_success": float(np.mean(boxes)),
+        "steps": float(np.mean(steps)),
+        "boxes": boxes,
+        "episode_steps": steps,
+    }
+    if watch:
+        result["problems"] = problems
+    return result
+
+
+def better(a: dict[str, Any], b: dict[str, Any] | None) -> bool:
+    """Is stage ``a`` better than ``b``: more boxes, then fewer steps."""
+    return b is None or (a["total_success"], -a["steps"]) > (b["total_success"], -b["steps"])
+
+
+def quality(total_success: float, problems: list[list[str]]) -> str:
+    """The study's quality class of a run from its best stage (Section 5.1)."""
+    if total_success >= 7 and not any(problems):
+        return "very good"
+    if total_success >= 6:
+        return "good"
+    if total_success >= 3:
+        return "bad"
+    return "very bad"
+
+
+# -- checkpoints -------------------------------------------------------------------------------
+def _save(model: Any, folder: Path, state: dict[str, Any]) -> None:
+    """Model, replay buffer, then the state file: a folder with ``state.json`` is complete."""
+    folder.mkdir(parents=True, exist_ok=True)
+    model.save(folder / "model.tmp.zip")
+    os.replace(folder / "model.tmp.zip", folder / "model.zip")
+    model.save_replay_buffer(folder / "buffer.tmp.pkl")
+    os.replace(folder / "buffer.tmp.pkl", folder / "buffer.pkl")
+    atomic_write_json(folder / "state.json", state)
+
+
+def _load_state(folder: Path) -> dict[str, Any] | None:
+    import json
+
+    path = folder / "state.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _threads() -> None:
+    import torch
+
+    torch.set_num_threads(1)  # small networks: one thread is fastest, and runs can go side by side
+
+
+def _make_td3(hp: dict[str, Any], env: gym.Env, seed: int, cls: Any = None, **overrides: Any) -> Any:
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    cls = cls or TD3
+    kwargs = {k: v for k, v in hp.items() if k not in ("exploration_noise", "net_arch")}
+    kwargs["policy_kwargs"] = {"net_arch": list(hp["net_arch"])}
+    kwargs["action_noise"] = NormalActionNoise(np.zeros(2), np.full(2, float(hp["exploration_noise"])))
+    kwargs.update(overrides)
+    return cls("MlpPolicy", env, seed=seed, verbose=0, device="cpu", **kwargs)
+
+
+def _stage_loop(
+    model: Any,
+    folder: Path,
+    state: dict[str, Any],
+    n_stages: int,
+    stage_steps: int,
+    val_env: gym.Env,
+    desc: str,
+    progress: bool,
+    extra: Any = None,
+) -> dict[str, Any]:
+    """Learn stage after stage, validating after each and keeping the best; checkpoint every stage."""
+    from tqdm.auto import tqdm
+
+    bar = tqdm(
+        total=n_stages, initial=state["stage"], desc=desc, unit="stage", disable=not progress, leave=False
+    )
+    while state["stage"] < n_stages:
+        start = time.perf_counter()
+        model.learn(stage_steps, reset_num_timesteps=False, progress_bar=False)
+        stage = validate(model, val_env)
+        stage["stage"] = state["stage"] + 1
+        if extra is not None:
+            stage.update(extra(model))
+        state["stages"].append(stage)
+        state["stage"] += 1
+        state["wall_time_s"] += time.perf_counter() - start
+        if better(stage, state["best"]):
+            state["best"] = stage
+            _save(model, folder / "best", {"stage": stage["stage"]})
+        _save(model, folder / "checkpoint", state)
+        bar.set_postfix(boxes=f"{stage['total_success']:.1f}", best=f"{state['best']['total_success']:.1f}")
+        bar.update(1)
+    bar.close()
+    return state
+
+
+def setup_i(
+    card: TaskCard, seed: int, budget: dict[str, int], run_dir: Path, progress: bool = True
+) -> dict[str, Any]:
+    """Setup I for one run: TD3 alone, validated every stage; returns the run's summary (resumable)."""
+    from stable_baselines3 import TD3
+
+    _threads()
+    folder = run_dir / "setup_i"
+    done = folder / "summary.json"
+    if done.exists():
+        import json
+
+        return dict(json.loads(done.read_text()))
+    hp = load_hyperparams("td3", card.id)
+    n_stages = budget["steps"] // budget["stage_steps"]
+    env, val_env = gym.make(card.id), gym.make(card.id)
+    state = _load_state(folder / "checkpoint")
+    if state is None:
+        state = {"stage": 0, "stages": [], "best": None, "wall_time_s": 0.0}
+        model = _make_td3(hp, env, run_seed(seed))
+    else:  # resume from the last complete stage
+        model = TD3.load(folder / "checkpoint" / "model.zip", env=env, device="cpu")
+        model.load_replay_buffer(folder / "checkpoint" / "buffer.pkl")
+        model.set_random_seed(run_seed(seed, state["stage"]))
+    _stage_loop(
+        model, folder, state, n_stages, budget["stage_steps"], val_env, f"run {seed} setup I", progress
+    )
+    best = TD3.load(folder / "best" / "model.zip", device="cpu")
+    inspection = validate(best, val_env, watch=True)
+    summary = {
+        "seed": seed,
+        "stages": state["stages"],
+        "best_stage": state["best"]["stage"],
+        "best": state["best"],
+        "problems": inspection["problems"],
+        "quality": quality(state["best"]["total_success"], inspection["problems"]),
+        "train_wall_time_s": round(state["wall_time_s"], 3),
+        "records": evaluate(sb3_policy(best), card, policy_id="td3", train_seed=seed),
+    }
+    atomic_write_json(done, summary)
+    shutil.rmtree(folder / "checkpoint", ignore_errors=True)
+    return summary
+
+
+def setup_ii(
+    card: TaskCard,
+    seed: int,
+    budget: dict[str, int],
+    run_dir: Path,
+    with_help: bool,
+    helper: str,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Setup II-a (``with_help``) or II-b for one imperfect run, from its Setup I best stage."""
+    from stable_baselines3 import TD3
+
+    from hrc_bench.algos.human_td3 import HumanTD3
+
+    _threads()
+    folder = run_dir / ("setup_iia" if with_help else "setup_iib")
+    done = folder / "summary.json"
+    if done.exists():
+        import json
+
+        return dict(json.loads(done.read_text()))
+    best_i = run_dir / "setup_i" / "best"
+    if not (best_i / "state.json").exists():
+        raise FileNotFoundError(
+            f"{best_i} has no best stage; run Setup I (baselines/td3.py) for this run first"
+        )
+    hp = load_hyperparams("td3", card.id)
+    env = gym.make(card.id, human=helper) if with_help else gym.make(card.id)
+    val_env = gym.make(card.id)
+    stage_seed = run_seed(seed, 10_000 + (1 if with_help else 2))
+    state = _load_state(folder / "checkpoint")
+    cls = HumanTD3 if with_help else TD3
+    if state is None:
+        state = {
+            "stage": 0,
+            "stages": [],
+            "best": None,
+            "wall_time_s": 0.0,
+            "helper": helper if with_help else None,
+        }
+        if with_help:
+            model = _make_td3(
+                hp, env, stage_seed, cls=HumanTD3, **HumanTD3.help_settings(card.max_episode_steps)
+            )
+            model.set_parameters(str(best_i / "model.zip"), exact_match=True, device="cpu")
+        else:
+            model = TD3.load(best_i / "model.zip", env=env, device="cpu")
+            model.load_replay_buffer(best_i / "buffer.pkl")
+            model.set_random_seed(stage_seed)
+    else:
+        model = cls.load(folder / "checkpoint" / "model.zip", env=env, device="cpu")
+        model.load_replay_buffer(folder / "checkpoint" / "buffer.pkl")
+        model.set_random_seed(run_seed(seed, 20_000 + state["stage"]))
+
+    def effort(m: Any) -> dict[str, Any]:
+        return {"human_steps": int(getattr(m, "human_steps", 0))}
+
+    label = "II-a (help)" if with_help else "II-b (no help)"
+    _stage_loop(
+        model,
+        folder,
+        state,
+        budget["help_stages"],
+        budget["stage_steps"],
+        val_env,
+        f"run {seed} setup {label}",
+        progress,
+        effort if with_help else None,
+    )
+    best = cls.load(folder / "best" / "model.zip", device="cpu")
+    policy_id = "td3_help" if with_help else "td3_no_help"
+    summary = {
+        "seed": seed,
+        "helper": helper if with_help else None,
+        "stages": state["stages"],
+        "best_stage": state["best"]["stage"],
+        "best": state["best"],
+        "train_wall_time_s": round(state["wall_time_s"], 3),
+        "records": evaluate(sb3_policy(best), card, policy_id=policy_id, train_seed=seed),
+    }
+    atomic_write_json(done, summary)
+    shutil.rmtree(folder / "checkpoint", ignore_errors=True)
+    return summary
+
+
+# -- the baseline scripts' entry points -------------------------------------------------------
+def resolve_budget(card: TaskCard, budget: str, override: dict[str, int] | None = None) -> dict[str, int]:
+    values = {**card.budget(budget).values, **(override or {})}
+    for key in ("steps", "stage_steps", "help_stages", "runs"):
+        if key not in values:
+            raise ValueError(f"budget {budget!r} of {card.id} has no {key!r}")
+    if values["steps"] < values["stage_steps"] or values["stage_steps"] < 1:
+        raise ValueError(f"budget {budget!r}: steps must be at least stage_steps (>= 1), got {values}")
+    return values
+
+
+def _base(out: Path, budget: str, card: TaskCard) -> Path:
+    return Path(out) / "td3" / slug(card.id) / budget
+
+
+def _write(
+    out: Path,
+    method: str,
+    card: TaskCard,
+    budget: str,
+    summaries: list[dict[str, Any]],
+    values: dict[str, int],
+    extra: dict[str, Any],
+    publish: bool,
+) -> Path:
+    records = [r for s in summaries for r in s["records"]]
+    results = results_file(
+        records,
+        method=METHODS[method],
+        task=card.id,
+        budget=budget,
+        train_seeds=[s["seed"] for s in summaries],
+        hyperparameters={**load_hyperparams("td3", card.id), "budget": values},
+        wall_time_s=sum(s["train_wall_time_s"] for s in summaries),
+        training={
+            "runs": {str(s["seed"]): {k: v for k, v in s.items() if k != "records"} for s in summaries},
+            **extra,
+        },
+    )
+    name = f"{method}_{slug(card.id)}_{budget}.json"
+    path = atomic_write_json(Path(out) / "submissions" / name, results)
+    if publish:
+        atomic_write_json(Path("leaderboards") / "submissions" / name, results)
+    return path
+
+
+def run_setup_i(
+    task: str,
+    seeds: list[int] | None,
+    budget: str = "smoke",
+    out: Path = Path("runs"),
+    progress: bool = True,
+    publish: bool = False,
+    override: dict[str, int] | None = None,
+) -> Path:
+    """Setup I for every run (``seeds`` default: the first ``runs`` train seeds of the card)."""
+    from tqdm.auto import tqdm
+
+    card = load_card(task)
+    values = resolve_budget(card, budget, override)
+    seeds = list(card.train_seeds[: values["runs"]]) if seeds is None else seeds
+    base = _base(out, budget, card)
+    atomic_write_json(
+        base / "config.json", {"command": " ".join(sys.argv), "commit": _git_commit(), "budget": values}
+    )
+    summaries = [
+        setup_i(card, s, values, base / f"run{s}", progress)
+        for s in tqdm(seeds, desc=f"TD3 Setup I {task} [{budget}]", unit="run", disable=not progress)
+    ]
+    classes = {q: sum(s["quality"] == q for s in summaries) for q in QUALITY}
+    path = _write(out, "td3", card, budget, summaries, values, {"quality_classes": classes}, publish)
+    boxes = np.array([r["total_success"] for r in (r for s in summaries for r in s["records"])])
+    print(
+        f"TD3 Setup I on {task} [{budget}], runs {seeds}: final test mean total_success {boxes.mean():.2f}; "
+        f"quality classes {classes}; imperfect runs "
+        f"{[s['seed'] for s in summaries if s['quality'] != 'very good']}"
+    )
+    return path
+
+
+def run_setup_ii(
+    task: str,
+    seeds: list[int] | None,
+    budget: str = "smoke",
+    out: Path = Path("runs"),
+    helpers: tuple[str, ...] | None = None,
+    progress: bool = True,
+    publish: bool = False,
+    override: dict[str, int] | None = None,
+    all_runs: bool = False,
+) -> tuple[Path, Path]:
+    """Setup II-a and II-b for the imperfect runs of a finished Setup I; the paired comparison."""
+    import json
+
+    from tqdm.auto import tqdm
+
+    from hrc_bench.scoring import paired_difference
+
+    card = load_card(task)
+    values = resolve_budget(card, budget, override)
+    seeds = list(card.train_seeds[: values["runs"]]) if seeds is None else seeds
+    helpers = helpers or card.test_humans
+    base = _base(out, budget, card)
+    firsts = {}
+    for s in seeds:
+        path = base / f"run{s}" / "setup_i" / "summary.json"
+        if not path.exists():
+            raise FileNotFoundError(
+                f"{path} is missing: run Setup I first (python baselines/td3.py --task {task} --budget {budget})"
+            )
+        firsts[s] = json.loads(path.read_text())
+    imperfect = [s for s in seeds if all_runs or firsts[s]["quality"] != "very good"]
+    if not imperfect:
+        raise ValueError(f"no imperfect run among {seeds}: every one is 'very good'; nothing to help")
+    with_help, without = [], []
+    for i, s in enumerate(
+        tqdm(imperfect, desc=f"TD3 Setup II {task} [{budget}]", unit="run", disable=not progress)
+    ):
+        helper = helpers[i % len(helpers)]
+        with_help.append(setup_ii(card, s, values, base / f"run{s}", True, helper, progress))
+        without.append(setup_ii(card, s, values, base / f"run{s}", False, helper, progress))
+
+    def per_run(summaries: list[dict[str, Any]], metric: str) -> np.ndarray:
+        return np.array([np.mean([r[metric] for r in s["records"]]) for s in summaries])
+
+    comparison: dict[str, Any] = {
+        "runs": imperfect,
+        "helpers": {str(s["seed"]): s["helper"] for s in with_help},
+        "total_success": paired_difference(
+            per_run(with_help, "total_success"), per_run(without, "total_success")
+        ),
+        "steps": paired_difference(per_run(with_help, "steps"), per_run(without, "steps")),
+        "improved_runs": int(
+            sum(
+                (a, -b) > (c, -d)
+                for a, b, c, d in zip(
+                    per_run(with_help, "total_success"),
+                    per_run(with_help, "steps"),
+                    per_run(without, "total_success"),
+                    per_run(without, "steps"),
+                    strict=True,
+                )
+            )
+        ),
+    }
+    extra = {"comparison": comparison, "setup_i_quality": {str(s): firsts[s]["quality"] for s in imperfect}}
+    pa = _write(out, "td3_help", card, budget, with_help, values, extra, publish)
+    pb = _write(out, "td3_no_help", card, budget, without, values, extra, publish)
+    ts, st = comparison["total_success"], comparison["steps"]
+
+    def rel(x: float | None) -> str:
+        return "n/a" if x is None else f"{x:+.0%}"
+
+    print(
+        f"Setup II on {len(imperfect)} imperfect runs {imperfect}: total_success with - without help "
+        f"{ts['mean']:+.2f} [95% CI {ts['ci'][0]:+.2f}, {ts['ci'][1]:+.2f}] ({rel(ts['relative'])}); steps "
+        f"{st['mean']:+.1f} [{st['ci'][0]:+.1f}, {st['ci'][1]:+.1f}] ({rel(st['relative'])}); "
+        f"improved {comparison['improved_runs']} of {len(imperfect)}"
+    )
+    return pa, pb

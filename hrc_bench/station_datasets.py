@@ -1,0 +1,341 @@
+"""StationAssist demonstrations D1..D4: joystick recordings, the study's Algorithm 1 labelling, label error.
+
+``hrc-bench datasets build --task HRC/StationAssistSmall-v0`` (or ``HRC/StationAssist-v0``, at
+the study's 800 x 300) records the task card's four demonstrations, each by one demonstrator
+(:class:`~hrc_bench.humans.assembler.JoystickDemonstrator`) at ``sample_hz`` (2 Hz), with the
+study's four time series: timestamped images, the moments the robot starts moving, the
+moments it stops, and the stop poses. Each image is labelled by Algorithm 1 with the card's
+``dt`` and compared with the simulator's ground truth (``info["behaviour"]``); the build prints
+the label error and a sweep over ``dt``.
+
+Storage (lossless, documented array format): one ``.npz`` per demonstration (numpy's zip of
+arrays, deflate-compressed, written atomically) at
+``$MINARI_DATASETS_PATH/hrc-bench/<task>/<name>-v0.npz`` (default root ``~/.minari/datasets``,
+beside the Minari datasets of the other tasks), with arrays
+
+- ``images`` (N, H, W, 3) uint8, ``times`` (N,) float64 seconds, ``truth`` (N,) int64 ground
+  truth behaviour (0 hold, k move to station k), ``poses`` (N, 6) chassis pose per image;
+- ``move_times`` (M,), ``stop_times`` (S,), ``stop_poses`` (S, 6): the study's time series;
+- ``labels`` (N,) int64: Algorithm 1's labels at the card's ``dt``;
+- ``meta``: a JSON string (task, name, demonstrator, seed, sample_hz, dt, label_error, format).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hrc_bench.cards import load_card, slug
+from hrc_bench.datasets import DatasetMissingError, datasets_root
+from hrc_bench.envs.station_assist import STATIONS
+from hrc_bench.humans.assembler import JoystickDemonstrator
+from hrc_bench.io import atomic_write_bytes
+
+FORMAT = "hrc-bench/station-demo/1"
+MIN_HOLD = 6.0
+"""Seconds: a stop the robot then holds at least this long (the person works there) is a station stop;
+shorter ones (the person stopped the robot on the way, a hand near) are not. This is how the
+station set {P} is abstracted from the robot's speed feedback."""
+
+
+@dataclass(frozen=True)
+class DatasetsConfig:
+    """The card's ``[datasets]`` table."""
+
+    names: tuple[str, ...]
+    demonstrators: tuple[str, ...]
+    seeds: tuple[int, ...]
+    rounds: int
+    sample_hz: int
+    dt: float
+    dt_sweep: tuple[float, ...]
+
+
+@dataclass
+class Demonstration:
+    """One recorded demonstration: images, the study's time series, labels and ground truth."""
+
+    images: np.ndarray
+    times: np.ndarray
+    truth: np.ndarray
+    poses: np.ndarray
+    move_times: np.ndarray
+    stop_times: np.ndarray
+    stop_poses: np.ndarray
+    labels: np.ndarray
+    meta: dict[str, Any]
+
+    ARRAYS = ("images", "times", "truth", "poses", "move_times", "stop_times", "stop_poses", "labels")
+
+
+def config(task_id: str) -> DatasetsConfig:
+    card = load_card(task_id)
+    table = tomllib.loads(Path(card.path).read_text(encoding="utf-8")).get("datasets")
+    if not isinstance(table, dict):
+        raise ValueError(f"{card.path} has no [datasets] table; {task_id} has no demonstration datasets")
+    return DatasetsConfig(
+        tuple(table["names"]),
+        tuple(table["demonstrators"]),
+        tuple(int(s) for s in table["seeds"]),
+        int(table.get("rounds", 1)),
+        int(table["sample_hz"]),
+        float(table["dt"]),
+        tuple(float(d) for d in table["dt_sweep"]),
+    )
+
+
+def dataset_path(task_id: str, name: str) -> Path:
+    cfg = config(task_id)
+    if name not in cfg.names:
+        raise ValueError(f"unknown demonstration {name!r} for {task_id}; known: {', '.join(cfg.names)}")
+    return datasets_root() / "hrc-bench" / slug(task_id).replace("_", "-") / f"{name}-v0.npz"
+
+
+# -- Algorithm 1 --------------------------------------------------------------------------------------------
+
+
+def station_of(pose: np.ndarray, stations: np.ndarray | None = None) -> int:
+    """The station (1..K) nearest a stop pose (metres and degrees, 10 degrees counted as 1 cm)."""
+    stations = np.asarray(STATIONS if stations is None else stations, float)
+    d = np.abs(stations - np.asarray(pose, float))
+    return int(np.argmin(np.linalg.norm(d[:, :3], axis=1) + 0.001 * d[:, 3:].sum(axis=1))) + 1
+
+
+def stop_stations(move_times: np.ndarray, stop_times: np.ndarray, stop_poses: np.ndarray) -> np.ndarray:
+    """The station of each stop, or 0 for a stop held less than ``MIN_HOLD`` seconds."""
+    moves = np.asarray(move_times, float)
+    out = np.zeros(len(stop_times), np.int64)
+    for i, (t, pose) in enumerate(zip(stop_times, stop_poses, strict=True)):
+        later = moves[moves > t]
+        hold = later[0] - t if len(later) else np.inf
+        out[i] = station_of(pose) if hold >= MIN_HOLD else 0
+    return out
+
+
+def label_images(
+    times: np.ndarray,
+    move_times: np.ndarray,
+    stop_times: np.ndarray,
+    stop_stations: np.ndarray,
+    dt: float,
+) -> np.ndarray:
+    """The study's Algorithm 1: label each image "moving to P" (the station k) or "stop" (0).
+
+    An image after a move time minus ``dt`` and before the stop that ends that move is
+    "moving to P", P the pose of that stop; an image after the stop and before the next move
+    time minus ``dt`` is "stop at current position". (The algorithm's "nearest" stop and move
+    are read as the stop ending, and the move starting, the motion the image falls in, which
+    is what its Fig. 4 shows for any durations.) A stop that is at no station (the person
+    stopped the robot on the way) takes the station of the next stop that is one.
+    """
+    times, moves, stops = (np.asarray(a, float) for a in (times, move_times, stop_times))
+    stations = np.asarray(stop_stations, int)
+    # a stop at no station: labelled as moving on to the next station stop
+    target = stations.copy()
+    for i in range(len(target) - 2, -1, -1):
+        if target[i] == 0:
+            target[i] = target[i + 1]
+    labels = np.zeros(len(times), np.int64)
+    for i, t in enumerate(times):
+        j = int(np.searchsorted(moves - dt, t, side="right")) - 1
+        if j < 0:
+            continue  # before the first move: stop
+        s = int(np.searchsorted(stops, moves[j], side="right"))
+        if s < len(stops) and t < stops[s]:
+            labels[i] = target[s] if stations[s] == 0 else stations[s]
+    return labels
+
+
+def label_error(labels: np.ndarray, truth: np.ndarray) -> float:
+    """Fraction of images whose label differs from the ground truth."""
+    return float(np.mean(np.asarray(labels) != np.asarray(truth))) if len(truth) else 0.0
+
+
+def relabel(demo: Demonstration, dt: float) -> np.ndarray:
+    stations = stop_stations(demo.move_times, demo.stop_times, demo.stop_poses)
+    return label_images(demo.times, demo.move_times, demo.stop_times, stations, dt)
+
+
+# -- recording ----------------------------------------------------------------------------------------------
+
+
+def _record_round(env: gym.Env, seed: int, sample_hz: int) -> dict[str, list[Any]]:
+    """One vehicle assembled by the joystick demonstrator: images at ``sample_hz`` and the time series."""
+    u: Any = env.unwrapped
+    every = round(1.0 / (sample_hz * u.dt))
+    demonstrator = JoystickDemonstrator()
+    demonstrator.reset(seed)
+    obs, info = env.reset(seed=seed)
+    out: dict[str, list[Any]] = {
+        "images": [obs],
+        "times": [0.0],
+        "truth": [info["behaviour"]],
+        "poses": [info["pose"]],
+        "move_times": [],
+        "stop_times": [],
+        "stop_poses": [],
+    }
+    step = 0
+    while True:
+        obs, _, terminated, truncated, info = env.step(demonstrator(obs, env=u))
+        step += 1
+        start = round(info["time_s"] - u.dt, 6)  # the step began then
+        if info["robot_started"]:
+            out["move_times"].append(start)
+        if info["robot_stopped"]:
+            out["stop_times"].append(start)
+            out["stop_poses"].append(info["pose"])
+        if step % every == 0:
+            out["images"].append(obs)
+            out["times"].append(info["time_s"])
+            out["truth"].append(info["behaviour"])
+            out["poses"].append(info["pose"])
+        if terminated or truncated:
+            out["completed"] = [bool(terminated)]
+            return out
+
+
+def record(task_id: str, name: str) -> Demonstration:
+    """Record demonstration ``name``: ``rounds`` vehicles in a row, one time series (deterministic)."""
+    cfg = config(task_id)
+    if name not in cfg.names:
+        raise ValueError(f"unknown demonstration {name!r} for {task_id}; known: {', '.join(cfg.names)}")
+    i = cfg.names.index(name)
+    env = gym.make(task_id, human=cfg.demonstrators[i])
+    parts: dict[str, list[Any]] = {}
+    offset = 0.0
+    for r in range(cfg.rounds):
+        one = _record_round(env, cfg.seeds[i] * 100 + r, cfg.sample_hz)
+        for key in ("times", "move_times", "stop_times"):
+            one[key] = [t + offset for t in one[key]]
+        offset = one["times"][-1] + 1.0 / cfg.sample_hz  # the next vehicle is in place by the next image
+        for key, values in one.items():
+            parts.setdefault(key, []).extend(values)
+    env.close()
+    demo = Demonstration(
+        images=np.stack(parts["images"]),
+        times=np.round(np.array(parts["times"], float), 6),
+        truth=np.array(parts["truth"], np.int64),
+        poses=np.array(parts["poses"]),
+        move_times=np.round(np.array(parts["move_times"], float), 6),
+        stop_times=np.round(np.array(parts["stop_times"], float), 6),
+        stop_poses=np.array(parts["stop_poses"]).reshape(-1, 6),
+        labels=np.zeros(len(parts["times"]), np.int64),
+        meta={
+            "format": FORMAT,
+            "task": task_id,
+            "name": name,
+            "demonstrator": cfg.demonstrators[i],
+            "seed": cfg.seeds[i],
+            "rounds": cfg.rounds,
+            "sample_hz": cfg.sample_hz,
+            "dt": cfg.dt,
+            "completed": all(parts["completed"]),
+        },
+    )
+    demo.labels = relabel(demo, cfg.dt)
+    demo.meta["label_error"] = label_error(demo.labels, demo.truth)
+    return demo
+
+
+def save(demo: Demonstration, path: Path) -> Path:
+    buffer = io.BytesIO()
+    arrays = {k: getattr(demo, k) for k in Demonstration.ARRAYS}
+    np.savez_compressed(buffer, meta=np.array(json.dumps(demo.meta)), **arrays)  # type: ignore[arg-type]
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def load(task_id: str, name: str) -> Demonstration:
+    """A stored demonstration; a missing one raises :class:`DatasetMissingError` naming the build command."""
+    path = dataset_path(task_id, name)
+    if not path.exists():
+        raise DatasetMissingError(
+            f"demonstration {name} of {task_id} is not built under {datasets_root()}; build it with "
+            f"`hrc-bench datasets build --task {task_id}`"
+        )
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in Demonstration.ARRAYS}
+        meta = json.loads(str(data["meta"]))
+    return Demonstration(**arrays, meta=meta)
+
+
+def build(task_id: str, names: list[str] | None = None, overwrite: bool = False) -> list[Path]:
+    """Record and store demonstrations (all of the card's by default); refuses to overwrite unless asked."""
+    cfg = config(task_id)
+    paths = []
+    for name in names or list(cfg.names):
+        path = dataset_path(task_id, name)
+        if path.exists() and not overwrite:
+            raise FileExistsError(
+                f"demonstration {name} already exists at {path}; pass --overwrite to rebuild it"
+            )
+        paths.append(save(record(task_id, name), path))
+    return paths
+
+
+def verify(task_id: str, name: str) -> int:
+    """Check a stored demonstration equals a fresh recording; return its number of images."""
+    stored, fresh = load(task_id, name), record(task_id, name)
+    for key in Demonstration.ARRAYS:
+        if not np.array_equal(getattr(stored, key), getattr(fresh, key)):
+            raise ValueError(
+                f"demonstration {name} of {task_id} differs from a fresh recording in {key!r}; rebuild it "
+                f"with `hrc-bench datasets build --task {task_id} --overwrite`"
+            )
+    return len(stored.times)
+
+
+def dt_sweep(demos: list[Demonstration], dts: tuple[float, ...]) -> dict[float, float]:
+    """Label error over all images of ``demos`` for each ``dt``."""
+    out = {}
+    for dt in dts:
+        wrong = sum(int(np.sum(relabel(d, dt) != d.truth)) for d in demos)
+        out[dt] = wrong / sum(len(d.truth) for d in demos)
+    return out
+
+
+def report(task_id: str, demos: list[Demonstration]) -> str:
+    """The label-error report: per demonstration at the card's dt, and the dt sweep over all of them."""
+    cfg = config(task_id)
+    lines = [
+        f"{'demo':<5} {'demonstrator':<13} {'images':>6} {'moves':>5} {'label error @ dt=' + str(cfg.dt):>20}"
+    ]
+    for d in demos:
+        err = label_error(relabel(d, cfg.dt), d.truth)
+        lines.append(
+            f"{d.meta['name']:<5} {d.meta['demonstrator']:<13} {len(d.times):>6} {len(d.move_times):>5} {100 * err:>19.2f}%"
+        )
+    sweep = dt_sweep(demos, cfg.dt_sweep)
+    lines.append(
+        "dt sweep (all demonstrations): " + ", ".join(f"{dt:g}s {100 * e:.2f}%" for dt, e in sweep.items())
+    )
+    return "\n".join(lines)
+
+
+def cli(action: str, task_id: str, which: str, overwrite: bool) -> None:
+    """``hrc-bench datasets build|verify --task HRC/StationAssist...`` (``--tier`` names D1..D4 or all)."""
+    cfg = config(task_id)
+    names = list(cfg.names) if which == "all" else [which]
+    for name in names:
+        dataset_path(task_id, name)  # validates the name
+    if action == "verify":
+        for name in names:
+            print(f"{task_id} {name}: {verify(task_id, name)} images, identical to a fresh recording")
+        return
+    demos = []
+    for name in names:
+        path = dataset_path(task_id, name)
+        if path.exists() and not overwrite:
+            print(f"{task_id} {name}: already built at {path} (--overwrite rebuilds it)")
+        else:
+            save(record(task_id, name), path)
+            print(f"built {task_id} {name} at {path}")
+        demos.append(load(task_id, name))
+    print(report(task_id, demos))

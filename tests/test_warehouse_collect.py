@@ -1,0 +1,255 @@
+"""HRC/WarehouseCollect-v0: the env contract, the physics, the camera features, the rewards."""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import hrc_bench  # noqa: F401
+from hrc_bench.envs import warehouse_collect as wc
+from hrc_bench.policies import RandomPolicy, ScriptedCollector
+from hrc_bench.protocol import run_episode
+
+TASK = "HRC/WarehouseCollect-v0"
+
+
+@pytest.mark.parametrize("human", [None, "casual"])
+def test_check_env(human):
+    env = gym.make(TASK, human=human)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def test_render_gives_top_and_first_person_views():
+    env = gym.make(TASK, render_mode="rgb_array", render_size=64)
+    env.reset(seed=0)
+    frame = env.render()
+    env.close()
+    assert frame.shape == (64, 64 + 64 * 4 // 3, 3) and frame.dtype == np.uint8
+    assert frame.std() > 10  # not a blank image
+
+
+def test_camera_image_needs_no_opengl():
+    env = gym.make(TASK)
+    env.reset(seed=0, options={"start": 0})  # facing box 2
+    img = env.unwrapped.camera_image(scale=2)
+    green = (img == [26, 190, 50]).all(axis=-1)
+    assert img.shape == (2 * (len(wc.CAMERA_ROW_EDGES) - 1), 2 * wc.CAMERA_COLUMNS, 3) and green.any()
+
+
+def rollout(human, seed, steps=120):
+    env = gym.make(TASK, human=human)
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(123)
+    out = [obs.tobytes(), repr(info)]
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(0, 1, 2).astype(np.float32))
+        out += [obs.tobytes(), reward, terminated, truncated, repr(info)]
+        if terminated or truncated:
+            obs, info = env.reset()
+            out.append(obs.tobytes())
+    return out
+
+
+@pytest.mark.parametrize("human", [None, "distracted-novice"])
+def test_same_seed_is_bit_identical(human):
+    assert rollout(human, 7) == rollout(human, 7)
+
+
+def test_different_seeds_differ():
+    assert rollout(None, 1) != rollout(None, 2)
+
+
+def test_reward_terms_sum_to_reward_and_types():
+    env = gym.make(TASK)
+    env.reset(seed=0)
+    policy = ScriptedCollector()
+    policy.reset(0)
+    seen_approach = False
+    for _ in range(200):
+        obs, reward, terminated, _truncated, info = env.step(policy(obs := None, env=env.unwrapped))
+        assert type(reward) is float
+        terms = [v for k, v in info.items() if k.startswith("reward_")]
+        assert math.isclose(sum(terms), reward, abs_tol=1e-12)
+        assert env.observation_space.contains(obs)
+        seen_approach |= info["reward_approach"] > 0
+        if terminated:
+            break
+    assert terminated and info["is_success"] and info["total_success"] == 7 and seen_approach
+
+
+def test_green_reward_is_the_green_share_and_none_visible_costs():
+    env = gym.make(TASK)
+    obs, _ = env.reset(seed=0, options={"start": 0})
+    obs, reward, *_, info = env.step(np.array([0.5, 0.5], dtype=np.float32))
+    assert (
+        obs[8] > 0 and info["reward_green"] == pytest.approx(float(obs[8])) and info["reward_no_green"] == 0
+    )
+    for _ in range(30):  # spin until no box is in view
+        obs, reward, *_, info = env.step(np.array([0.0, 1.0], dtype=np.float32))
+        if obs[8] == 0:
+            break
+    assert obs[8] == 0 and reward == pytest.approx(-0.1) and info["reward_no_green"] == -0.1
+
+
+def test_observation_layout():
+    env = gym.make(TASK)
+    obs, _ = env.reset(seed=0, options={"start": 0})  # box 2 straight ahead, 0.5 m away
+    assert obs.shape == (14,) and obs.dtype == np.float32
+    assert (obs[:8] == 0).all()  # nothing within 0.2 m
+    green, gray, gx, gy = obs[8], obs[9], obs[10], obs[11]
+    assert 0 < green < 0.5 and gray > 0 and 0.35 < gx < 0.65 and gy > 0
+    for _ in range(25):  # drive through box 2 (approached: removed) to the north wall
+        obs, *_ = env.step(np.array([1.0, 1.0], dtype=np.float32))
+    assert (
+        obs[:5].max() > 0.5 and (obs[5:8] == 0).all()
+    )  # the front sensors see the wall, the back ones nothing
+    assert obs[9] > 0.5  # the wall fills the view
+
+
+def test_approached_box_is_removed():
+    env = gym.make(TASK)
+    env.reset(seed=0, options={"start": 0})
+    for _ in range(20):
+        obs, _reward, _terminated, _truncated, info = env.step(np.array([1.0, 1.0], dtype=np.float32))
+        if info["total_success"]:
+            break
+    assert info["total_success"] == 1 and info["reward_approach"] == 100.0
+    u = env.unwrapped
+    assert len(u.remaining_boxes()) == 6 and wc.BOXES[2] not in u.remaining_boxes()
+    assert (u.ray_classes() != wc.GREEN).all() or obs[8] < 0.05  # the removed box is out of view
+
+
+@pytest.mark.parametrize(
+    "action, message",
+    [
+        (np.array([0.5]), r"shape \(2,\).*got shape \(1,\)"),
+        (np.array([[0.5, 0.5]]), r"got shape \(1, 2\)"),
+        (np.array([np.nan, 0.5]), "finite"),
+        (np.array([0.5, np.inf]), "finite"),
+        ("fast", "wheel speeds"),
+    ],
+)
+def test_bad_actions_raise_one_line_errors(action, message):
+    env = gym.make(TASK)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=message) as e:
+        env.unwrapped.step(action)
+    assert "\n" not in str(e.value)
+
+
+def test_out_of_range_actions_are_clipped():
+    a, b = gym.make(TASK), gym.make(TASK)
+    a.reset(seed=3)
+    b.reset(seed=3)
+    oa = a.step(np.array([2.0, -1.0], dtype=np.float32))[0]
+    ob = b.step(np.array([1.0, 0.0], dtype=np.float32))[0]
+    assert np.array_equal(oa, ob)
+    assert np.array_equal(a.step([1.5, 0.2])[0], b.step((1.0, 0.2))[0])  # lists and tuples too
+
+
+def test_start_poses():
+    env = gym.make(TASK)
+    for k, (x, y, yaw) in enumerate(wc.STARTS):
+        env.reset(seed=0, options={"start": k})
+        px, py, pyaw = env.unwrapped.robot_pose()
+        assert (px, py) == pytest.approx((x, y)) and math.cos(pyaw - math.radians(yaw)) == pytest.approx(1)
+    starts = {gym.make(TASK).reset(seed=s)[1]["start"] for s in range(40)}
+    assert starts == set(range(7))  # sampled from the seed
+    assert gym.make(TASK, start=4).reset(seed=0)[1]["start"] == 4
+    with pytest.raises(ValueError, match=r"0\.\.6"):
+        env.reset(seed=0, options={"start": 7})
+    with pytest.raises(ValueError, match="start"):
+        gym.make(TASK, start=-1)
+    with pytest.raises(ValueError, match="unknown reset options"):
+        env.reset(seed=0, options={"product": "X"})
+
+
+def test_unknown_human_profile_is_a_clear_error():
+    with pytest.raises(ValueError, match=r"unknown human profile .sleepy.*known profiles: oracle") as e:
+        gym.make(TASK, human="sleepy")
+    assert "\n" not in str(e.value)
+
+
+def test_model_matches_the_constants():
+    root = ET.parse(wc.ASSET).getroot()
+    for i, (x, y, s) in enumerate(wc.BOXES):
+        body = root.find(f".//body[@name='box{i}']")
+        assert [float(v) for v in body.get("pos").split()] == pytest.approx([x, y, s])
+        assert [float(v) for v in body.find("geom").get("size").split()] == pytest.approx([s, s, s])
+    m = mujoco.MjModel.from_xml_path(str(wc.ASSET))
+    assert m.opt.timestep == 0.02 and m.nsensor == 8
+    assert all(m.sensor_type[i] == mujoco.mjtSensor.mjSENS_RANGEFINDER for i in range(8))
+    assert m.sensor_cutoff[:8] == pytest.approx(wc.IR_RANGE)
+    assert m.opt.timestep * wc.SUBSTEPS == pytest.approx(0.4)  # the study's 400 ms action
+
+
+def _pose_errors(dt: float, states, ref_dt: float = 0.001) -> tuple[np.ndarray, float]:
+    """End-pose error of one 400 ms action at ``dt`` against the same action at ``ref_dt``."""
+    m = mujoco.MjModel.from_xml_path(str(wc.ASSET))
+    sig = mujoco.mjtState.mjSTATE_INTEGRATION
+    errors, hop = [], 0.0
+
+    def run(step: float, state, ctrl):
+        m.opt.timestep = step
+        d = mujoco.MjData(m)
+        mujoco.mj_setState(m, d, state, sig)
+        d.ctrl[:2] = ctrl
+        top = 0.0
+        for _ in range(round(0.4 / step)):
+            mujoco.mj_step(m, d)
+            top = max(top, d.qpos[2])
+        return d.qpos[:2].copy(), top
+
+    for state, ctrl in states:
+        ref, _ = run(ref_dt, state, ctrl)
+        got, top = run(dt, state, ctrl)
+        errors.append(np.linalg.norm(got - ref))
+        hop = max(hop, top)
+    return np.array(errors), hop
+
+
+@pytest.fixture(scope="module")
+def driving_states():
+    """States met while driving randomly around the arena, wall and box contacts included."""
+    m = mujoco.MjModel.from_xml_path(str(wc.ASSET))
+    m.opt.timestep = 0.001
+    d = mujoco.MjData(m)
+    d.qpos[:2] = [-0.3, 0.3]
+    mujoco.mj_forward(m, d)
+    rng = np.random.default_rng(0)
+    sig = mujoco.mjtState.mjSTATE_INTEGRATION
+    states = []
+    for _ in range(60):
+        d.ctrl[:2] = rng.uniform(-8.5, 8.5, 2) if rng.random() < 0.5 else 8.5
+        mujoco.mj_step(m, d, 400)
+        state = np.empty(mujoco.mj_stateSize(m, sig))
+        mujoco.mj_getState(m, d, state, sig)
+        states.append((state, rng.uniform(-8.5, 8.5, 2)))
+    return states
+
+
+def test_timestep_is_the_largest_accurate_one(driving_states):
+    """0.02 s: mean end-pose error of an action under 2.5 mm, no lift-off; 0.04 s: over twice that."""
+    errors, hop = _pose_errors(0.02, driving_states)
+    coarse, _ = _pose_errors(0.04, driving_states)
+    assert errors.mean() < 2.5e-3 and np.percentile(errors, 99) < 1e-2 and hop < 5e-3
+    assert coarse.mean() > 2 * errors.mean() and coarse.mean() > 4e-3
+
+
+def test_scripted_collector_and_random_policy_anchor_the_task():
+    env = gym.make(TASK)
+    scripted, random = ScriptedCollector(), RandomPolicy(env.action_space)
+    for start in range(7):
+        ep = run_episode(env, scripted, seed=start, options={"start": start})
+        assert ep.info["total_success"] == 7 and ep.length < 100
+    boxes = [
+        run_episode(env, random, seed=s, options={"start": s % 7}).info["total_success"] for s in range(5)
+    ]
+    assert np.mean(boxes) < 3
