@@ -207,20 +207,34 @@ def setup_i(
         model, folder, state, n_stages, budget["stage_steps"], val_env, f"run {seed} setup I", progress
     )
     best = TD3.load(folder / "best" / "model.zip", device="cpu")
-    inspection = validate(best, val_env, watch=True)
     summary = {
         "seed": seed,
         "stages": state["stages"],
         "best_stage": state["best"]["stage"],
         "best": state["best"],
-        "problems": inspection["problems"],
-        "quality": quality(state["best"]["total_success"], inspection["problems"]),
         "train_wall_time_s": round(state["wall_time_s"], 3),
         "records": evaluate(sb3_policy(best), card, policy_id="td3", train_seed=seed),
     }
     atomic_write_json(done, summary)
     shutil.rmtree(folder / "checkpoint", ignore_errors=True)
     return summary
+
+
+def inspect(card: TaskCard, run_dir: Path) -> dict[str, Any]:
+    """The inspection of a finished Setup I run's best stage: behaviour problems and quality class.
+
+    Recomputed from the saved best model each time (a few episodes), so it always reflects the
+    current watcher.
+    """
+    from stable_baselines3 import TD3
+
+    best = TD3.load(run_dir / "setup_i" / "best" / "model.zip", device="cpu")
+    result = validate(best, gym.make(card.id), watch=True)
+    return {
+        "problems": result["problems"],
+        "quality": quality(result["total_success"], result["problems"]),
+        "inspected_total_success": result["total_success"],
+    }
 
 
 def setup_ii(
@@ -374,7 +388,7 @@ def run_setup_i(
         base / "config.json", {"command": " ".join(sys.argv), "commit": _git_commit(), "budget": values}
     )
     summaries = [
-        setup_i(card, s, values, base / f"run{s}", progress)
+        {**setup_i(card, s, values, base / f"run{s}", progress), **inspect(card, base / f"run{s}")}
         for s in tqdm(seeds, desc=f"TD3 Setup I {task} [{budget}]", unit="run", disable=not progress)
     ]
     classes = {q: sum(s["quality"] == q for s in summaries) for q in QUALITY}
@@ -418,7 +432,7 @@ def run_setup_ii(
             raise FileNotFoundError(
                 f"{path} is missing: run Setup I first (python baselines/td3.py --task {task} --budget {budget})"
             )
-        firsts[s] = json.loads(path.read_text())
+        firsts[s] = {**json.loads(path.read_text()), **inspect(card, base / f"run{s}")}
     imperfect = [s for s in seeds if all_runs or firsts[s]["quality"] != "very good"]
     if not imperfect:
         raise ValueError(f"no imperfect run among {seeds}: every one is 'very good'; nothing to help")

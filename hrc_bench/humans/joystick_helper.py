@@ -7,9 +7,10 @@ left wheel and the right stick the right wheel; a released stick gives speed 0. 
 is moved the person's command replaces the policy's; as soon as both are released the policy
 is back in control.
 
-When to take over. The person tracks *progress*: the distance from the robot to the nearest
-remaining box. A step without progress is one in which that distance shrank by less than
-``progress_eps`` and no box was approached. After ``patience`` such steps in a row (the
+When to take over. The person tracks *progress* toward the nearest remaining box: getting
+closer to it than ever (by ``progress_eps``), or turning toward it further than ever (the
+heading error 0.1 rad below its best), or approaching a box. A robot turning to its next box
+makes progress; one spinning in circles, stuck at a wall or driving past the boxes does not. After ``patience`` such steps in a row (the
 detection threshold) the person has seen a problem, names it the way the study does
 (``stuck_at_wall``, ``always_rotating``, ``useless_rotations``, ``slow_rotations``,
 ``always_straight``) and grabs the joystick ``reaction_delay`` steps later.
@@ -47,6 +48,8 @@ PROBLEMS = ("stuck_at_wall", "always_rotating", "useless_rotations", "slow_rotat
 """The study's behaviour problems (its Table 1), as the helper names them."""
 
 RELEASE_RULES = ("approach", "sight")
+TURN_PROGRESS = 0.1
+"""Radians the heading error to the nearest box must shrink below its best to count as progress."""
 
 
 @dataclass(frozen=True)
@@ -154,6 +157,7 @@ class JoystickHelper:
         self.problem = ""
         self.last_sticks = (0.0, 0.0)
         self.best_dist = math.inf  # nearest-box distance to beat for progress
+        self.best_err = math.inf  # heading error (rad) to the nearest box to beat
         self.n_boxes = -1
         self.start_boxes = 0  # boxes left when the current takeover began
         self.target: Box | None = None
@@ -182,15 +186,18 @@ class JoystickHelper:
             if dist < best:
                 best, target = dist, box
         self.target, self.target_dist = target, best
+        err = abs(wrap(math.atan2(target[1] - y, target[0] - x) - pose[2]))
         if len(boxes) != self.n_boxes:  # a box was approached (or the episode began): progress
             self.n_boxes = len(boxes)
             self.stalled = 0
-            self.best_dist = best
-        elif best < self.best_dist - self.profile.progress_eps:
-            self.stalled = 0
-            self.best_dist = best
-        else:
-            self.stalled += 1
+            self.best_dist, self.best_err = best, err
+            return
+        progress = False
+        if best < self.best_dist - self.profile.progress_eps:  # closer to the nearest box
+            self.best_dist, progress = best, True
+        if err < self.best_err - TURN_PROGRESS:  # turned toward it further than ever
+            self.best_err, progress = err, True
+        self.stalled = 0 if progress else self.stalled + 1
 
     def _classify(self, obs: list[float]) -> str:
         """Name what the robot has been doing over the stalled steps, in the study's terms."""
@@ -283,6 +290,7 @@ class JoystickHelper:
         self.countdown = -1
         self.stalled = 0
         self.best_dist = self.target_dist
+        self.best_err = math.inf
         self.takeover_steps = 0
         self.backoff = 0
         self.last_sticks = (0.0, 0.0)

@@ -1,0 +1,102 @@
+"""TD3 runs of WarehouseCollect: stages, best-stage selection, resume, Setup II, results files."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import hrc_bench  # noqa: F401
+from hrc_bench import stage_runs
+from hrc_bench.cards import load_card
+from hrc_bench.leaderboard import load_results
+
+TASK = "HRC/WarehouseCollect-v0"
+TINY = {"steps": 200, "stage_steps": 100, "help_stages": 1, "runs": 1}
+
+
+def test_quality_classes_follow_the_study():
+    assert stage_runs.quality(7.0, [[], []]) == "very good"
+    assert stage_runs.quality(7.0, [["stuck_at_wall"], []]) == "good"
+    assert stage_runs.quality(6.1, [[]]) == "good"
+    assert stage_runs.quality(5.7, [[]]) == "bad"
+    assert stage_runs.quality(2.9, [[]]) == "very bad"
+
+
+def test_better_stage_has_more_boxes_then_fewer_steps():
+    a = {"total_success": 6.0, "steps": 150.0}
+    assert stage_runs.better(a, None)
+    assert stage_runs.better({"total_success": 7.0, "steps": 190.0}, a)
+    assert stage_runs.better({"total_success": 6.0, "steps": 120.0}, a)
+    assert not stage_runs.better({"total_success": 6.0, "steps": 150.0}, a)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    path = stage_runs.run_setup_i(TASK, [0], "smoke", out, progress=False, override=TINY)
+    return out, path
+
+
+def test_setup_i_writes_a_valid_results_file(finished):
+    out, path = finished
+    results = load_results(path)
+    card = load_card(TASK)
+    assert len(results.records) == 7 * 3  # the final test: 3 episodes from each start
+    assert {r["start"] for r in results.records} == set(range(7))
+    assert {r["human"] for r in results.records} == {"none"}
+    data = json.loads(path.read_text())
+    run = data["training"]["runs"]["0"]
+    assert len(run["stages"]) == 2 and run["best_stage"] in (1, 2)
+    assert run["quality"] in stage_runs.QUALITY and len(run["problems"]) == 7
+    assert set(data["training"]["quality_classes"]) == set(stage_runs.QUALITY)
+    best = max(run["stages"], key=lambda s: (s["total_success"], -s["steps"]))
+    assert run["best"]["total_success"] == best["total_success"]
+    assert all(0 <= r["total_success"] <= 7 and 1 <= r["steps"] <= card.max_episode_steps for r in results.records)
+
+
+def test_setup_i_resumes_after_a_crash(tmp_path, monkeypatch):
+    calls = []
+    real = stage_runs.validate
+
+    def crash_on_second(model, env, watch=False):
+        calls.append(watch)
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # killed during the second stage
+        return real(model, env, watch)
+
+    monkeypatch.setattr(stage_runs, "validate", crash_on_second)
+    with pytest.raises(KeyboardInterrupt):
+        stage_runs.run_setup_i(TASK, [0], "smoke", tmp_path, progress=False, override=TINY)
+    state = json.loads((tmp_path / "td3/warehouse_collect/smoke/run0/setup_i/checkpoint/state.json").read_text())
+    assert state["stage"] == 1
+    monkeypatch.setattr(stage_runs, "validate", real)
+    path = stage_runs.run_setup_i(TASK, [0], "smoke", tmp_path, progress=False, override=TINY)
+    run = json.loads(path.read_text())["training"]["runs"]["0"]
+    assert [s["stage"] for s in run["stages"]] == [1, 2]  # stage 1 kept, only stage 2 trained again
+
+
+def test_setup_ii_with_and_without_help(finished):
+    out, _ = finished
+    with_help, without = stage_runs.run_setup_ii(
+        TASK, [0], "smoke", out, helpers=("casual",), progress=False, override=TINY, all_runs=True
+    )
+    a, b = json.loads(with_help.read_text()), json.loads(without.read_text())
+    assert a["meta"]["method"] == stage_runs.METHODS["td3_help"] and b["meta"]["method"] == stage_runs.METHODS["td3_no_help"]
+    assert len(load_results(with_help).records) == len(load_results(without).records) == 21
+    comparison = a["training"]["comparison"]
+    assert comparison["runs"] == [0] and comparison["helpers"] == {"0": "casual"}
+    assert comparison["total_success"]["n"] == 1 and len(comparison["steps"]["ci"]) == 2
+    run = a["training"]["runs"]["0"]
+    assert run["helper"] == "casual" and "human_steps" in run["stages"][0]
+
+
+def test_setup_ii_needs_setup_i(tmp_path):
+    with pytest.raises(FileNotFoundError, match="run Setup I first"):
+        stage_runs.run_setup_ii(TASK, [0], "smoke", tmp_path, progress=False, override=TINY)
+
+
+def test_budget_errors():
+    card = load_card(TASK)
+    with pytest.raises(ValueError, match="steps must be at least stage_steps"):
+        stage_runs.resolve_budget(card, "smoke", {"steps": 10, "stage_steps": 100})
