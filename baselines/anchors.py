@@ -2,6 +2,9 @@
 
     python baselines/anchors.py --task HRC/LetterAssembly-v0 [--out DIR] [--publish]
 
+The expert is the task's scripted one (LetterAssembly: follows the oracle; WarehouseCollect:
+drives to the nearest box).
+
 Writes DIR/submissions/{random,expert}_<task>.json, results files the leaderboard reads.
 """
 
@@ -35,9 +38,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
         return 2
     env = gym.make(args.task)
-    for name, method in (("random", "Random policy"), ("expert", "Scripted expert (follows the oracle)")):
+    for name in ("random", "expert"):
         start = time.perf_counter()
-        records = evaluate(builtin_policy(name, env), card, policy_id=name, env_id=args.task, progress=True)
+        policy = builtin_policy(name, env)
+        method = policy.method
+        records = evaluate(policy, card, policy_id=name, env_id=args.task, progress=True)
         results = results_file(
             records,
             method=method,

@@ -94,6 +94,12 @@ class TaskCard:
                 return v.train_humans or self.train_humans, v.test_humans or self.test_humans
         return self.train_humans, self.test_humans
 
+    def evaluation_humans(self, env_id: str | None = None) -> tuple[str, ...]:
+        """Who is present in evaluation episodes: ``eval_humans``, else the held-out test profiles."""
+        if self.eval_humans is not None:
+            return self.eval_humans
+        return self.humans_for(env_id or self.id)[1]
+
     def budget(self, name: str) -> Budget:
         if name not in self.budgets:
             raise CardError(

@@ -70,8 +70,11 @@ def cmd_describe(args: argparse.Namespace) -> None:
     print(f"  setting: {card.setting}; primary metric {card.primary_metric} (max {card.primary_max})")
     print(
         f"  train seeds {list(card.train_seeds)}; eval seeds {list(card.eval_seeds)}; "
-        f"{card.episodes_per_product} episodes per product"
+        f"{card.episodes_per_product} episodes per {card.condition}"
+        + (f" ({list(card.conditions)})" if card.conditions else "")
     )
+    if card.eval_humans is not None:
+        print(f"  evaluated with humans {list(card.eval_humans)}")
     for name, budget in card.budgets.items():
         print(f"  budget {name}: {budget.values}")
     print(f"  normalization: {card.normalization}")
@@ -137,10 +140,25 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
 def cmd_train(args: argparse.Namespace) -> None:
     from hrc_bench.runs import train_and_evaluate
 
+    if args.algo in ("td3", "td3_help"):  # WarehouseCollect's stage runs (baselines/td3*.py)
+        from hrc_bench import stage_runs
+
+        seeds = parse_seeds(args.seeds) if args.seeds else None
+        if args.algo == "td3":
+            path = stage_runs.run_setup_i(args.task, seeds, args.budget, Path(args.out), not args.no_progress)
+        else:
+            helpers = (args.human,) if args.human else None
+            for path in stage_runs.run_setup_ii(
+                args.task, seeds, args.budget, Path(args.out), helpers, not args.no_progress
+            ):
+                print(f"wrote {path}")
+            return
+        print(f"wrote {path}")
+        return
     path = train_and_evaluate(
         algo=args.algo,
         task=args.task,
-        seeds=parse_seeds(args.seeds),
+        seeds=parse_seeds(args.seeds or "0-4"),
         budget=args.budget,
         out=Path(args.out),
         human=args.human,
@@ -226,7 +244,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--policy", required=True, help="builtin:random, builtin:expert, MODEL.zip, or module:callable"
     )
-    p.add_argument("--algo", default=None, help="algorithm of a MODEL.zip (dqfd, dqn); default dqfd")
+    p.add_argument(
+        "--algo", default=None, help="algorithm of a MODEL.zip (dqfd, dqn, td3, td3_help); default dqfd"
+    )
     p.add_argument("--method", default=None, help="method name for the results file (default: the policy)")
     p.add_argument("--train-seed", type=int, default=None)
     p.add_argument("--budget", default="none", help="training budget the policy had (smoke, full, none)")
@@ -234,12 +254,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("train", help="train and evaluate a reference baseline (as baselines/*.py do)")
-    p.add_argument("--algo", required=True, choices=["dqfd", "dqn"])
+    p.add_argument(
+        "--algo",
+        required=True,
+        choices=["dqfd", "dqn", "td3", "td3_help"],
+        help="td3: WarehouseCollect's Setup I; td3_help: its Setup II-a and II-b (after td3)",
+    )
     p.add_argument("--task", required=True)
-    p.add_argument("--seeds", default="0-4")
+    p.add_argument("--seeds", default=None, help="train seeds (default: 0-4; td3: the budget's runs)")
     p.add_argument("--budget", default="smoke", choices=["smoke", "full"])
     p.add_argument(
-        "--human", default=None, help="training human profile (default: the card's first train profile)"
+        "--human",
+        default=None,
+        help="training human profile (default: the card's first train profile; td3_help: its test helpers in turn)",
     )
     p.add_argument("--out", default="runs")
     p.add_argument("--no-progress", action="store_true")

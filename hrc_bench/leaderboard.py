@@ -279,14 +279,15 @@ def _check_protocol(results: Results, card: TaskCard) -> None:
             f"{name}: records are of protocol revision {revision} but {card.id} is at revision "
             f"{card.revision}; re-evaluate under the current protocol or move the file out of submissions"
         )
-    wanted = {(e, h) for e in card.eval_seeds for h in card.test_humans}
+    humans = card.evaluation_humans()
+    wanted = {(e, h) for e in card.eval_seeds for h in humans}
     covered: dict[tuple[str, Any], set[tuple[int, str]]] = {}
     for i, r in enumerate(results.records):
         if (r["eval_seed"], r["human"]) not in wanted:
             raise ResultsError(
                 f"{name}: records[{i}] is of eval_seed {r['eval_seed']} and human {r['human']!r}; "
-                f"the protocol evaluates on eval_seeds {list(card.eval_seeds)} and test humans "
-                f"{list(card.test_humans)}"
+                f"the protocol evaluates on eval_seeds {list(card.eval_seeds)} and {'evaluation' if card.eval_humans else 'test'} humans "
+                f"{list(humans)}"
             )
         covered.setdefault((r["policy"], r["train_seed"]), set()).add((r["eval_seed"], r["human"]))
     for (policy, train_seed), pairs in sorted(covered.items(), key=str):
@@ -294,7 +295,7 @@ def _check_protocol(results: Results, card: TaskCard) -> None:
             e, h = sorted(wanted - pairs)[0]
             raise ResultsError(
                 f"{name}: policy {policy!r} train_seed {train_seed} has no episodes on eval_seed {e} with "
-                f"human {h!r}; a leaderboard run is evaluated on every eval seed and test human"
+                f"human {h!r}; a leaderboard run is evaluated on every eval seed and evaluation human"
             )
 
 
@@ -336,19 +337,47 @@ def convergence(results: Results) -> str:
     return f"{float(np.median(done)):g} ({len(done)}/{len(values)})"
 
 
+def quality_classes(results: Results) -> str:
+    """WarehouseCollect's training column: runs per quality class of the study, from ``training.quality_classes``."""
+    values = (results.training or {}).get("quality_classes")
+    if not isinstance(values, dict) or not values:
+        return "-"
+    return " / ".join(str(values.get(q, 0)) for q in QUALITY_CLASSES)
+
+
+QUALITY_CLASSES = ("very good", "good", "bad", "very bad")
+TRAINING_COLUMNS = {
+    "episodes_to_convergence": ("episodes to convergence (converged seeds)", convergence),
+    "quality_classes": ("runs very good / good / bad / very bad", quality_classes),
+}
+"""The leaderboard's training-time column, by the key a task's results files carry in ``training``."""
+
+
+def training_column(files: Sequence[Results]) -> tuple[str, dict[str, str]] | None:
+    """The header and per-file cells of the training column that these results files support."""
+    for key, (header, cell) in TRAINING_COLUMNS.items():
+        if any(key in (r.training or {}) for r in files):
+            return header, {r.path.name: cell(r) for r in files}
+    return None
+
+
 def _with_source(
-    summaries: Sequence[Summary], markdown: bool, converged: dict[str, str] | None = None
+    summaries: Sequence[Summary], markdown: bool, column: tuple[str, dict[str, str]] | None = None
 ) -> str:
     header, rows = table_rows(summaries)
-    if converged is not None:
-        header = [*header, "episodes to convergence (converged seeds)"]
-        rows = [[*row, converged.get(s.source, "-")] for row, s in zip(rows, summaries, strict=True)]
+    if column is not None:
+        header = [*header, column[0]]
+        rows = [[*row, column[1].get(s.source, "-")] for row, s in zip(rows, summaries, strict=True)]
     rows = [[*row, f"`{s.source}`" if markdown else s.source] for row, s in zip(rows, summaries, strict=True)]
     return render_table([*header, "submission"], rows, markdown=markdown)
 
 
 def _markdown(
-    task: str, card: TaskCard, overall: list[Summary], by_human: list[Summary], converged: dict[str, str]
+    task: str,
+    card: TaskCard,
+    overall: list[Summary],
+    by_human: list[Summary],
+    column: tuple[str, dict[str, str]] | None,
 ) -> str:
     span = anchors(card)
     norm = (
@@ -362,26 +391,40 @@ def _markdown(
         f"# Leaderboard: {task}",
         "",
         f"- Protocol revision {card.revision}: eval seeds {list(card.eval_seeds)}, "
-        f"test humans {', '.join(f'`{h}`' for h in card.test_humans)}.",
+        + (
+            f"test humans {', '.join(f'`{h}`' for h in card.test_humans)}."
+            if card.eval_humans is None
+            else f"evaluated with humans {', '.join(f'`{h}`' for h in card.eval_humans)} "
+            f"(training helpers: held-out test profiles {', '.join(f'`{h}`' for h in card.test_humans)})."
+        ),
         f"- Primary metric `{card.primary_metric}` (max {card.primary_max:g}). A run is one train seed "
         "(one eval seed for untrained policies) scored by its mean over episodes; mean and IQM are over "
         "runs, "
         f"with 95% stratified-bootstrap CIs ({N_RESAMPLES} resamples, seed {BOOTSTRAP_SEED}).",
         f"- Normalized IQM: {norm}.",
-        "- Rows sorted by IQM, highest first. Episodes to convergence: the first training episode after "
-        f"which the greedy policy scores {card.primary_max:g} on every product with the oracle, median over "
-        "the seeds that converged.",
+        "- Rows sorted by IQM, highest first."
+        + TRAINING_NOTES.get(column[0] if column else "", "").format(card=card),
         "",
-        _with_source(overall, markdown=True, converged=converged),
+        _with_source(overall, markdown=True, column=column),
         "",
         "## By human profile",
     ]
-    order = {h: i for i, h in enumerate(card.test_humans)}
+    order = {h: i for i, h in enumerate(card.evaluation_humans())}
     for human in sorted({s.get("human") for s in by_human}, key=lambda h: (order.get(h, len(order)), h)):
         # The section names the human, so its table drops the human column.
         rows = [replace(s, group=s.group[:1]) for s in by_human if s.get("human") == human]
         lines += ["", f"### `{human}`", "", _with_source(_ranked(rows), markdown=True)]
     return "\n".join(lines) + "\n"
+
+
+TRAINING_NOTES = {
+    "episodes to convergence (converged seeds)": " Episodes to convergence: the first training episode after "
+    "which the greedy policy scores {card.primary_max:g} on every product with the oracle, median over "
+    "the seeds that converged.",
+    "runs very good / good / bad / very bad": " Runs by the study's quality class of their best validation "
+    "stage: very good = all 7 boxes from every start and no behaviour problem, good = at least 6, bad = at "
+    "least 3, very bad = fewer.",
+}
 
 
 def _card(results: Results) -> TaskCard:
@@ -412,7 +455,7 @@ def build_leaderboard(
         files = by_task[task]
         card = _card(files[0])
         overall, by_human = [], []
-        converged = {results.path.name: convergence(results) for results in files}
+        column = training_column(files)
         seen: dict[tuple[str, str], str] = {}
         for results in files:
             _check_protocol(results, card)
@@ -427,7 +470,7 @@ def build_leaderboard(
             overall += rows
             by_human += _summaries(results, card, ("policy", "human"))
         out = Path(out_dir) / slug(task)  # a variant id gets its own tables, under its parent's protocol
-        markdown = _markdown(task, card, _ranked(overall), by_human, converged)
+        markdown = _markdown(task, card, _ranked(overall), by_human, column)
         written.append(atomic_write_text(out.with_suffix(".md"), markdown))
         written.append(atomic_write_text(out.with_suffix(".csv"), _csv(_ranked(overall))))
     return written

@@ -31,6 +31,7 @@ class RandomPolicy:
     """Uniformly random actions from a seeded generator (the 0 of the normalized score)."""
 
     privileged = False
+    method = "Random policy"
 
     def __init__(self, action_space: Any, seed: int = 0) -> None:
         self.action_space = action_space
@@ -50,6 +51,7 @@ class ExpertPolicy:
     """The scripted expert that follows the oracle: always offers the part the person needs (the 1)."""
 
     privileged = True
+    method = "Scripted expert (follows the oracle)"
 
     def reset(self, seed: int) -> None:
         pass
@@ -88,6 +90,7 @@ class ScriptedCollector:
     """
 
     privileged = True
+    method = "Scripted controller (drives to the nearest box)"
 
     def __init__(self) -> None:
         from hrc_bench.humans.joystick_helper import JoystickHelper, JoystickHelperProfile

@@ -77,9 +77,7 @@ def episodes(
 
 def eval_humans(card: TaskCard, env_id: str | None = None) -> tuple[str, ...]:
     """Who is present in evaluation episodes: the card's ``eval_humans``, else its test profiles."""
-    if card.eval_humans is not None:
-        return card.eval_humans
-    return card.humans_for(env_id or card.id)[1]
+    return card.evaluation_humans(env_id)
 
 
 def conditions(card: TaskCard) -> tuple[Any, ...]:

@@ -30,7 +30,12 @@ from hrc_bench.cards import TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_json
 from hrc_bench.protocol import _git_commit, evaluate, results_file, run_episode, sb3_policy
 
-ALGOS = {"dqfd": "DQfD (demonstrations, pre-training, n-step, margin loss)", "dqn": "DQN (no demonstrations)"}
+ALGOS = {
+    "dqfd": "DQfD (demonstrations, pre-training, n-step, margin loss)",
+    "dqn": "DQN (no demonstrations)",
+    "td3": "TD3 (WarehouseCollect's Setup I and II-b; baselines/td3.py)",
+    "td3_help": "TD3 with a human helper (Setup II-a; baselines/td3_human.py)",
+}
 METHOD_NAMES = {"dqfd": "DQfD", "dqn": "DQN"}
 CHECKPOINT_EVERY = 10  # episodes
 
@@ -61,6 +66,14 @@ def load_hyperparams(algo: str, task_id: str) -> dict[str, Any]:
 def algo_class(algo: str) -> Any:
     if algo not in ALGOS:
         raise ValueError(f"unknown algorithm {algo!r}; known: {', '.join(ALGOS)}")
+    if algo == "td3":
+        from stable_baselines3 import TD3
+
+        return TD3
+    if algo == "td3_help":
+        from hrc_bench.algos.human_td3 import HumanTD3
+
+        return HumanTD3
     from hrc_bench.algos.dqfd import DQfD
 
     return DQfD
