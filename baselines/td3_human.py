@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from hrc_bench.cards import CardError
-    from hrc_bench.stage_runs import run_setup_ii
+    from hrc_bench.stage_runs import NothingToHelp, run_setup_ii
 
     try:
         seeds = None if args.seeds is None else parse_seeds(args.seeds)
@@ -64,6 +64,9 @@ def main(argv: list[str] | None = None) -> int:
             args.publish,
             all_runs=args.all_runs,
         )
+    except NothingToHelp as e:
+        print(f"{Path(__file__).name}: {e} (pass --all-runs to continue them anyway)")
+        return 0
     except (UsageError, CardError, ValueError, FileNotFoundError) as e:
         print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
         return EXIT_USAGE

@@ -49,6 +49,10 @@ WATCHER_PATIENCE = 15
 """Steps without progress after which the inspecting helper names a behaviour problem."""
 
 
+class NothingToHelp(ValueError):
+    """Setup II was asked for, but every Setup I run is very good (``--all-runs`` continues them anyway)."""
+
+
 def run_seed(seed: int, stage: int = 0) -> int:
     """The random seed of a run's training from ``stage`` on (a resumed run is reseeded from there)."""
     return int(np.random.SeedSequence([seed, stage]).generate_state(1)[0] % (2**31))
@@ -435,7 +439,7 @@ def run_setup_ii(
         firsts[s] = {**json.loads(path.read_text()), **inspect(card, base / f"run{s}")}
     imperfect = [s for s in seeds if all_runs or firsts[s]["quality"] != "very good"]
     if not imperfect:
-        raise ValueError(f"no imperfect run among {seeds}: every one is 'very good'; nothing to help")
+        raise NothingToHelp(f"no imperfect run among {seeds}: every one is 'very good'; nothing to help")
     with_help, without = [], []
     for i, s in enumerate(
         tqdm(imperfect, desc=f"TD3 Setup II {task} [{budget}]", unit="run", disable=not progress)

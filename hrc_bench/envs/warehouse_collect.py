@@ -240,6 +240,7 @@ class WarehouseCollectEnv(gym.Env):
         self._remaining_boxes: list[tuple[float, float, float]] = []
         self._pose = (0.0, 0.0, 0.0)
         self._green = 0.0
+        self._nearest: tuple[tuple[float, float, float] | None, float] = (None, math.inf)
         self._obs_list: list[float] = [0.0] * 14
         self._steps = 0
         self._start_index = 0
@@ -338,7 +339,7 @@ class WarehouseCollectEnv(gym.Env):
         r_approach = APPROACH_REWARD * approached
         done = not self._remaining
         if helper is not None:
-            helper.observe(pose, self._remaining_boxes)
+            helper.observe(pose, self._remaining_boxes, self._nearest)
             human = helper.info(human_action)
         else:
             human = {"takeover": False, "action": None, "problem": "", "takeovers": 0, "takeover_steps": 0}
@@ -359,23 +360,23 @@ class WarehouseCollectEnv(gym.Env):
         return x, y, 2.0 * math.atan2(qz, qw)
 
     def _approach(self, x: float, y: float) -> int:
-        """Remove the boxes the robot is now close to; return how many."""
+        """Remove the boxes the robot is now close to; return how many. Also finds the nearest box left."""
         reach = ROBOT_RADIUS + APPROACH_DISTANCE
         gone = []
+        best, nearest = math.inf, None
         for i in self._remaining:
             cx, cy, s = BOXES[i]
             dx = abs(x - cx) - s
-            if dx < reach:
-                dy = abs(y - cy) - s
-                if dy < reach and math.hypot(dx if dx > 0.0 else 0.0, dy if dy > 0.0 else 0.0) < reach:
-                    gone.append(i)
+            dy = abs(y - cy) - s
+            dist = math.hypot(dx if dx > 0.0 else 0.0, dy if dy > 0.0 else 0.0)
+            if dist < reach:
+                gone.append(i)
+            elif dist < best:
+                best, nearest = dist, BOXES[i]
+        self._nearest = (nearest, best)
         if gone:
             for i in gone:
-                self._d.mocap_pos[self._box_mocap[i]] = (
-                    10.0 + 2.0 * i,
-                    10.0,
-                    BOXES[i][2],
-                )  # out of the arena
+                self._d.mocap_pos[self._box_mocap[i]] = (10.0 + 2.0 * i, 10.0, BOXES[i][2])  # out of the arena
                 self._m.geom_group[self._box_geoms[i]] = 4  # and out of the camera rays at once
             self._remaining = [i for i in self._remaining if i not in gone]
             self._remaining_boxes = [BOXES[i] for i in self._remaining]

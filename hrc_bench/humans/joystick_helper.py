@@ -168,8 +168,11 @@ class JoystickHelper:
         self.total_takeover_steps = 0
 
     # -- perception -------------------------------------------------------------------------
-    def observe(self, pose: Pose, boxes: list[Box]) -> None:
-        """Track progress with the state after a step: the nearest box and whether it got closer."""
+    def observe(self, pose: Pose, boxes: list[Box], nearest: tuple[Box | None, float] | None = None) -> None:
+        """Track progress with the state after a step: the nearest box and whether it got closer.
+
+        ``nearest`` (the nearest box and its distance) saves the search when the caller knows it.
+        """
         x, y = pose[0], pose[1]
         if self.last_pose is not None:
             lx, ly, lyaw = self.last_pose
@@ -178,13 +181,15 @@ class JoystickHelper:
         if not boxes:
             self.target = None
             return
-        best, target = math.inf, boxes[0]
-        for box in boxes:  # box_distance, inlined: this runs every step
-            dx = abs(x - box[0]) - box[2]
-            dy = abs(y - box[1]) - box[2]
-            dist = math.hypot(dx if dx > 0.0 else 0.0, dy if dy > 0.0 else 0.0)
-            if dist < best:
-                best, target = dist, box
+        target: Box
+        if nearest is not None and nearest[0] is not None:
+            target, best = nearest[0], nearest[1]
+        else:
+            best, target = math.inf, boxes[0]
+            for box in boxes:
+                dist = box_distance(x, y, box)
+                if dist < best:
+                    best, target = dist, box
         self.target, self.target_dist = target, best
         err = abs(wrap(math.atan2(target[1] - y, target[0] - x) - pose[2]))
         if len(boxes) != self.n_boxes:  # a box was approached (or the episode began): progress
