@@ -132,7 +132,8 @@ class WarehouseCollectEnv(gym.Env):
     Terminated when all 7 boxes are approached (``info["is_success"]``). Truncated at 200 steps by
     the registered ``TimeLimit`` (the env itself never truncates). ``info["total_success"]`` is
     the number of boxes approached so far (the study's efficacy) and ``info["steps"]`` the step
-    count (its efficiency).
+    count (its efficiency); ``info["takeovers"]`` and ``info["takeover_steps"]`` the helper's
+    effort so far this episode (0 without a helper).
 
     ## Physics
     MuJoCo model ``assets/warehouse_collect.xml``, timestep 0.02 s, 20 substeps per action. The
@@ -309,6 +310,8 @@ class WarehouseCollectEnv(gym.Env):
             "total_success": 0,
             "steps": 0,
             "is_success": False,
+            "takeovers": 0,
+            "takeover_steps": 0,
             "human": {"takeover": False, "action": None, "problem": "", "takeovers": 0, "takeover_steps": 0},
         }
 
@@ -350,6 +353,8 @@ class WarehouseCollectEnv(gym.Env):
             "total_success": len(BOXES) - len(self._remaining),
             "steps": self._steps,
             "is_success": done,
+            "takeovers": human["takeovers"],  # the human effort so far, as protocol metrics
+            "takeover_steps": human["takeover_steps"],
             "human": human,
         }
         return obs, r_approach + r_green + r_none, done, False, info
@@ -376,7 +381,11 @@ class WarehouseCollectEnv(gym.Env):
         self._nearest = (nearest, best)
         if gone:
             for i in gone:
-                self._d.mocap_pos[self._box_mocap[i]] = (10.0 + 2.0 * i, 10.0, BOXES[i][2])  # out of the arena
+                self._d.mocap_pos[self._box_mocap[i]] = (
+                    10.0 + 2.0 * i,
+                    10.0,
+                    BOXES[i][2],
+                )  # out of the arena
                 self._m.geom_group[self._box_geoms[i]] = 4  # and out of the camera rays at once
             self._remaining = [i for i in self._remaining if i not in gone]
             self._remaining_boxes = [BOXES[i] for i in self._remaining]
