@@ -45,8 +45,9 @@ METHODS = {
     "td3_help": "TD3 + human help (Setup II-a)",
     "td3_no_help": "TD3 continued without help (Setup II-b)",
 }
-WATCHER_PATIENCE = 15
-"""Steps without progress after which the inspecting helper names a behaviour problem."""
+WATCHER_PATIENCE = 8
+"""Steps without progress after which the inspecting person names a behaviour problem (as the
+``casual`` helper, the first held-out test profile, would take over)."""
 
 
 class NothingToHelp(ValueError):

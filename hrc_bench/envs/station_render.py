@@ -179,8 +179,8 @@ class StationRenderer:
 
     def _tray_part(self, img: np.ndarray, part: int, at: np.ndarray) -> None:
         if part < 4:
-            self.disc(img, at, 15.0, "wheel")
-            self.disc(img, at, 8.0, RIMS[part])
+            self.disc(img, at, 16.0, "wheel")
+            self.disc(img, at, 10.0, RIMS[part])
         else:
             self.rect(img, at, np.array([1.0, 0.0]), 38.0, 7.0, PART_COLORS[part])
 
@@ -208,7 +208,7 @@ class StationRenderer:
         installed: np.ndarray,
         on_tray: np.ndarray,
         hands: np.ndarray,
-        held: list[int],
+        held: list[list[int]],
         noise_index: int,
     ) -> np.ndarray:
         img = self.background(on_tray).copy()
@@ -224,14 +224,15 @@ class StationRenderer:
             at = view.point(PART_CENTERS[part])
             self.rect(img, at, ux, px * sx, py * sy, PART_COLORS[part])
             if part < 4:
-                self.rect(img, at, ux, 9.0 * sx, 3.0 * sy, RIMS[part])
+                self.rect(img, at, ux, 10.0 * sx, 4.0 * sy, RIMS[part])
         self.rect(img, c, ux, 10.0 * sx, 10.0 * sy, "gripper")
         for i in range(2):
             self.segment(img, SHOULDERS[i], hands[i], 13.0, "forearm")
         for i in range(2):
             self.disc(img, hands[i], 17.0, "skin")
-            if held[i] >= 0:
-                self._tray_part(img, held[i], hands[i] + np.array([0.0, -14.0]))
+            for k, part in enumerate(held[i]):
+                dx = 0.0 if len(held[i]) == 1 else 18.0 * (2 * k - 1)
+                self._tray_part(img, part, hands[i] + np.array([dx, -14.0]))
         noisy = img.astype(np.int16)
         noisy += self.noise[noise_index % len(self.noise)]
         np.clip(noisy, 0, 255, out=noisy)

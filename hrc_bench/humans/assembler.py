@@ -52,13 +52,13 @@ class AssemblerProfile:
     """Degrees added to every station's yaw."""
     comfort: tuple[float, float] = (0.04, 25.0)
     """The person works with the chassis this close (m, degrees) to their station."""
-    work_time: float = 6.0
+    work_time: float = 10.0
     """Seconds to install one part (mean)."""
     work_jitter: float = 0.15
     """Relative standard deviation of each part's installation time (log-normal)."""
     switch_time: float = 1.5
     """``dt``: seconds to switch hands between parts or tools and the joystick (mean)."""
-    switch_jitter: float = 0.15
+    switch_jitter: float = 0.1
     """Standard deviation of each switch, seconds."""
     fetch_time: float = 1.0
     """Seconds to reach from the chassis to the tray for the next parts."""
@@ -86,16 +86,16 @@ NAMED: dict[str, AssemblerProfile] = {
     p.name: p
     for p in (
         # train: the demonstrators of D1..D4 and the people a policy may be tuned on
-        AssemblerProfile("steady", approach_rate=0.1),
-        AssemblerProfile("quick", work_time=4.5, switch_time=1.3, fetch_time=0.8, approach_rate=0.1),
-        AssemblerProfile("reachy", work_time=5.5, switch_time=1.6, approach_rate=0.2),
-        AssemblerProfile("tall", station_offset=(0.0, 0.02, 0.03), work_time=6.5, approach_rate=0.1),
-        AssemblerProfile("bumpers-first", order=(2, 3, 0, 1), approach_rate=0.1),
+        AssemblerProfile("steady", approach_rate=0.2),
+        AssemblerProfile("quick", work_time=7.5, switch_time=1.3, fetch_time=0.8, approach_rate=0.2),
+        AssemblerProfile("reachy", work_time=9.0, switch_time=1.6, approach_rate=0.3),
+        AssemblerProfile("tall", station_offset=(0.0, 0.02, 0.03), work_time=11.0, approach_rate=0.2),
+        AssemblerProfile("bumpers-first", order=(2, 3, 0, 1), approach_rate=0.2),
         # held-out test: other speeds, switching times, reach habits and stations
-        AssemblerProfile("slow", work_time=8.0, switch_time=1.8, fetch_time=1.3, approach_rate=0.1),
-        AssemblerProfile("hasty", work_time=4.0, switch_time=1.2, approach_rate=0.25),
+        AssemblerProfile("slow", work_time=13.0, switch_time=1.8, fetch_time=1.3, approach_rate=0.1),
+        AssemblerProfile("hasty", work_time=7.0, switch_time=1.2, approach_rate=0.25),
         AssemblerProfile(
-            "short", station_offset=(0.02, -0.015, -0.025), station_yaw=4.0, work_time=5.0, approach_rate=0.2
+            "short", station_offset=(0.02, -0.015, -0.025), station_yaw=4.0, work_time=8.5, approach_rate=0.2
         ),
     )
 }
@@ -165,7 +165,7 @@ class ScriptedAssembler:
     def __init__(self, profile: AssemblerProfile) -> None:
         self.profile = profile
         self.hands = [_Hand(), _Hand()]
-        self.held = [-1, -1]  # part held in each hand, -1 none
+        self.held: list[list[int]] = [[], []]  # parts held in each hand
         self.installed = np.zeros(len(PARTS), bool)
         self.on_tray = np.ones(len(PARTS), bool)
         self.step_index = 0  # index into profile.order
@@ -212,7 +212,7 @@ class ScriptedAssembler:
 
     def reset(self, rng: np.random.Generator, scene: Scene) -> None:
         p = self.profile
-        self.held = [-1, -1]
+        self.held = [[], []]
         self.installed[:] = False
         self.on_tray[:] = True
         self.step_index = self.part_index = 0
@@ -233,11 +233,6 @@ class ScriptedAssembler:
         p = self.profile
         return max(0.2, p.switch_time + p.switch_jitter * float(rng.standard_normal()))
 
-    def _hands_for_parts(self) -> list[int]:
-        """Which part each hand handles: both hands for two parts; the right hand alone for one."""
-        parts = self.parts
-        return list(parts) if len(parts) == 2 else [-1, parts[0]] if parts else [-1, -1]
-
     def step(self, scene: Scene, rng: np.random.Generator, dt: float) -> dict[str, Any]:
         """Advance the person by ``dt`` seconds; return what they did (plain values)."""
         p = self.profile
@@ -246,18 +241,14 @@ class ScriptedAssembler:
         installed = -1
         started_work = False
         at_station = scene.at_station == self.needed_station and not scene.moving
-        per_hand = self._hands_for_parts()
 
         if self.phase == "fetch":
-            tau = 0.0
-            for i, hand in enumerate(self.hands):
-                part = per_hand[i]
-                tau = hand.track(self.t, scene.tray[part] if part >= 0 else scene.rest[i])
+            # the right hand takes the parts from the tray (the left one keeps clear of the chassis)
+            self.hands[0].track(self.t, scene.rest[0])
+            tau = self.hands[1].track(self.t, scene.tray[list(self.parts)].mean(axis=0))
             if tau >= 1.0:
-                for i, part in enumerate(per_hand):
-                    self.held[i] = part
-                    if part >= 0:
-                        self.on_tray[part] = False
+                self.held = [[], list(self.parts)]
+                self.on_tray[list(self.parts)] = False
                 picked = True
                 self._switch = self.draw_switch(rng)
                 self._enter("carry", self._switch)
@@ -269,6 +260,8 @@ class ScriptedAssembler:
             self._approach_step(scene, rng, dt)
             if at_station and not self.approach:
                 self._switch = self.draw_switch(rng)
+                parts = [part for hand in self.held for part in hand]
+                self.held = [parts[:1], parts[1:]] if len(parts) == 2 else [[], parts]
                 self._enter("to_work", self._switch)
         elif self.phase == "to_work":
             if not at_station:
@@ -289,7 +282,7 @@ class ScriptedAssembler:
                 if self.progress >= self._work_times[part]:
                     self.installed[part] = True
                     installed = part
-                    self.held = [-1 if h == part else h for h in self.held]
+                    self.held = [[h for h in hand if h != part] for hand in self.held]
                     self.progress = 0.0
                     self.part_index += 1
                     if self.part_index >= len(self.parts):
@@ -310,15 +303,15 @@ class ScriptedAssembler:
             "started_work": started_work,
             "waiting": self.phase == "wait" and not at_station,
             "approach": self.approach or "none",
-            "held": list(self.held),
+            "held": [list(hand) for hand in self.held],
         }
 
     def _work_point(self, scene: Scene, hand: int) -> np.ndarray:
-        part = self.held[hand]
-        if part < 0:  # the free hand steadies the chassis next to the other one
-            other = self.held[1 - hand]
-            return scene.mounts[other] + np.array([-28.0 if hand == 0 else 28.0, 18.0])
-        return scene.mounts[part]
+        if self.held[hand]:
+            return scene.mounts[self.held[hand][0]]
+        other = self.held[1 - hand] or list(self.parts[-1:])
+        # the free hand steadies the chassis next to the other one
+        return scene.mounts[other[0]] + np.array([-28.0 if hand == 0 else 28.0, 18.0])
 
     def _tool_motion(self, hand: int) -> np.ndarray:
         w = 2 * np.pi * (1.7 + 0.3 * hand)
