@@ -40,7 +40,7 @@ def test_camera_image_needs_no_opengl():
     env.reset(seed=0, options={"start": 0})  # facing box 2
     img = env.unwrapped.camera_image(scale=2)
     green = (img == [26, 190, 50]).all(axis=-1)
-    assert img.shape == (2 * (len(wc.CAMERA_ROW_EDGES) - 1), 2 * wc.CAMERA_COLUMNS, 3) and green.any()
+    assert img.shape == (round(0.75 * 2 * wc.CAMERA_COLUMNS), 2 * wc.CAMERA_COLUMNS, 3) and green.any()
 
 
 def rollout(human, seed, steps=120):
@@ -253,3 +253,29 @@ def test_scripted_collector_and_random_policy_anchor_the_task():
         run_episode(env, random, seed=s, options={"start": s % 7}).info["total_success"] for s in range(5)
     ]
     assert np.mean(boxes) < 3
+
+
+def test_camera_rays_see_what_the_full_geometry_shows():
+    """The wall faces (planes, cheap to ray-cast) classify every ray as the solid walls would."""
+    env = gym.make(TASK)
+    u = env.unwrapped
+    m, d = u.model, u.data
+    walls = {m.geom(n).id for n in ("wall_north", "wall_south", "wall_east", "wall_west")}
+    boxes = {m.geom(f"box{i}").id for i in range(7)}
+    solid = np.array([1, 0, 1, 0, 0, 0], dtype=np.uint8)  # floor and boxes (0), solid walls (2)
+    rng = np.random.default_rng(0)
+    env.reset(seed=0, options={"start": 2})
+    geomid = np.zeros(1, dtype=np.int32)
+    checked = 0
+    for step in range(150):
+        env.step(rng.uniform(0, 1, 2).astype(np.float32))
+        if step % 5:
+            continue
+        classes = u.ray_classes()
+        for k, vec in enumerate(u._ray_vec3):
+            mujoco.mj_ray(m, d, u._cam_pos, vec, solid, 1, -1, geomid)
+            g = int(geomid[0])
+            expected = wc.GREEN if g in boxes else wc.GRAY if g in walls else 0
+            assert classes[k] == expected, f"ray {k} at step {step}: {classes[k]} != {expected}"
+            checked += 1
+    assert checked == 30 * wc.CAMERA_COLUMNS * (len(wc.CAMERA_ROW_EDGES) - 1)

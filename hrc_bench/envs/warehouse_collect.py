@@ -229,7 +229,7 @@ class WarehouseCollectEnv(gym.Env):
         self._ray_vec = self._ray_vec3.reshape(-1)  # a view: the flat layout mj_multiRay reads
         self._ray_geom = np.empty(self._nray, dtype=np.int32)
         self._ray_dist = np.empty(self._nray)
-        self._geomgroup = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)  # group 0: the scene, not the robot
+        self._geomgroup = np.array([1, 0, 0, 0, 1, 0], dtype=np.uint8)  # the boxes and the walls' faces
         # Views into the MjData buffers (allocated once), read every step without attribute lookups.
         self._ctrl = self.data.ctrl
         self._qpos7 = self.data.qpos[:7]
@@ -386,7 +386,7 @@ class WarehouseCollectEnv(gym.Env):
                     10.0,
                     BOXES[i][2],
                 )  # out of the arena
-                self._m.geom_group[self._box_geoms[i]] = 4  # and out of the camera rays at once
+                self._m.geom_group[self._box_geoms[i]] = 5  # and out of the camera rays at once
             self._remaining = [i for i in self._remaining if i not in gone]
             self._remaining_boxes = [BOXES[i] for i in self._remaining]
         return len(gone)
@@ -437,11 +437,17 @@ class WarehouseCollectEnv(gym.Env):
 
     # -- rendering ----------------------------------------------------------------------------
     def camera_image(self, scale: int = 8) -> np.ndarray:
-        """The classified camera image the features come from, as RGB (each ray a ``scale`` square)."""
-        w, h = CAMERA_COLUMNS, len(CAMERA_ROW_EDGES) - 1
+        """The classified camera image the features come from, as RGB.
+
+        Each ray fills its cell of the 4:3 image: ``scale`` pixels wide, and as tall as its row's
+        band (``CAMERA_ROW_EDGES``) of an image ``0.75 * CAMERA_COLUMNS * scale`` pixels high.
+        """
+        w, rows = CAMERA_COLUMNS, len(CAMERA_ROW_EDGES) - 1
         palette = np.array([[215, 210, 200], [26, 190, 50], [128, 128, 128]], dtype=np.uint8)
-        img = palette[self.ray_classes().reshape(h, w)]
-        return np.repeat(np.repeat(img, scale, axis=0), scale, axis=1)
+        img = palette[self.ray_classes().reshape(rows, w)]
+        height = round(0.75 * w * scale)
+        bounds = np.round(np.asarray(CAMERA_ROW_EDGES) * height).astype(int)
+        return np.repeat(np.repeat(img, np.diff(bounds), axis=0), scale, axis=1)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
