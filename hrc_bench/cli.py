@@ -91,8 +91,11 @@ def load_policy(spec: str, env: Any, algo: str | None) -> Any:
     if spec.endswith(".zip"):
         if not Path(spec).is_file():
             raise UsageError(f"--policy {spec}: no such model file")
+        import torch
+
         from hrc_bench.runs import algo_class
 
+        torch.set_num_threads(1)  # the baselines' networks are small: one thread is fastest
         return sb3_policy(algo_class(algo or "dqfd").load(spec, device="cpu"))
     if ":" in spec:
         module, name = spec.split(":", 1)
