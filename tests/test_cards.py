@@ -41,7 +41,11 @@ def test_anchors_in_the_card_match_a_fresh_measurement(task):
 def test_warehouse_collect_protocol_numbers():
     card = load_card("HRC/WarehouseCollect-v0")
     full = card.budget("full")
-    assert full["steps"] == 35_000 and full["stage_steps"] == 1000 and full["help_stages"] * full["stage_steps"] == 5000
+    assert (
+        full["steps"] == 35_000
+        and full["stage_steps"] == 1000
+        and full["help_stages"] * full["stage_steps"] == 5000
+    )
     assert full["runs"] >= 10 and len(card.train_seeds) >= full["runs"]
     assert card.condition == "start" and card.conditions == tuple(range(7)) and card.episodes_per_product == 3
     assert card.evaluation_humans() == ("none",) and card.primary_metric == "total_success"

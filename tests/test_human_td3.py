@@ -36,7 +36,9 @@ class _Recorder(gym.Wrapper):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self.log.append((reward, info["human"]["takeover"], info["human"]["action"], np.asarray(action).copy()))
+        self.log.append(
+            (reward, info["human"]["takeover"], info["human"]["action"], np.asarray(action).copy())
+        )
         return obs, reward, terminated, truncated, info
 
 
@@ -57,7 +59,9 @@ def test_buffer_holds_the_helpers_actions_and_shaped_rewards():
     stored_rewards = buf.rewards[:n, 0]
     took = [t for t in env.log if t[1]]
     assert len(took) > 20 and model.human_steps == len(took)
-    for (reward, acted, human_action, policy_action), a, r in zip(env.log, stored_actions, stored_rewards, strict=False):
+    for (reward, acted, human_action, policy_action), a, r in zip(
+        env.log, stored_actions, stored_rewards, strict=False
+    ):
         if acted:
             assert a == pytest.approx(np.array(human_action, dtype=np.float32), abs=1e-6)
             assert not np.allclose(a, policy_action)
@@ -68,6 +72,8 @@ def test_buffer_holds_the_helpers_actions_and_shaped_rewards():
 
 def test_buffer_keeps_only_the_last_episode_length():
     env = gym.make(TASK, human="oracle")
-    model = HumanTD3("MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [16]}, **HumanTD3.help_settings(50))
+    model = HumanTD3(
+        "MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [16]}, **HumanTD3.help_settings(50)
+    )
     model.learn(120)
     assert model.replay_buffer.full and model.replay_buffer.size() == 50

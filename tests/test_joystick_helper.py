@@ -8,8 +8,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import hrc_bench  # noqa: F401
-from hrc_bench.humans.joystick_helper import JoystickHelper, JoystickHelperProfile, sticks_to_action, steer_to
+import hrc_bench
+from hrc_bench.humans.joystick_helper import JoystickHelper, JoystickHelperProfile, steer_to, sticks_to_action
 from hrc_bench.humans.profiles import HELPER_NAMES, get_helper_profile, profile_names
 from hrc_bench.protocol import run_episode
 
@@ -57,8 +57,18 @@ def test_oracle_helper_rescues_a_robot_that_does_nothing():
     for info in taken:
         action = info["human"]["action"]
         assert len(action) == 2 and all(0.0 <= a <= 1.0 for a in action)
-        assert info["human"]["problem"] in ("slow_rotations", "stuck_at_wall", "always_straight", "always_rotating", "useless_rotations")
-    assert all(i["human"]["action"] is None and i["human"]["problem"] == "" for i in infos if not i["human"]["takeover"])
+        assert info["human"]["problem"] in (
+            "slow_rotations",
+            "stuck_at_wall",
+            "always_straight",
+            "always_rotating",
+            "useless_rotations",
+        )
+    assert all(
+        i["human"]["action"] is None and i["human"]["problem"] == ""
+        for i in infos
+        if not i["human"]["takeover"]
+    )
 
 
 def test_takeover_command_replaces_the_policys():
@@ -107,7 +117,9 @@ def test_stick_noise_has_the_profiles_standard_deviation(noise):
 
 @pytest.mark.parametrize("lag", [0.1, 0.3])
 def test_lag_repeats_the_last_command_at_its_rate(lag):
-    helper = JoystickHelper(JoystickHelperProfile(name="l", lag=lag, stick_noise=0.1, max_takeover=10**6, patience=1))
+    helper = JoystickHelper(
+        JoystickHelperProfile(name="l", lag=lag, stick_noise=0.1, max_takeover=10**6, patience=1)
+    )
     helper.reset(np.random.default_rng(0))
     rng = np.random.default_rng(1)
     boxes = [(1.0, 0.0, 0.05)]
@@ -126,7 +138,9 @@ def test_lag_repeats_the_last_command_at_its_rate(lag):
 def test_release_on_sight_hands_back_sooner_than_on_approach():
     sight = stalled_episode("patience-3") and stalled_episode("casual")
     approach = stalled_episode("careful")
-    per_takeover = lambda infos: infos[-1]["human"]["takeover_steps"] / max(1, infos[-1]["human"]["takeovers"])  # noqa: E731
+    per_takeover = lambda infos: (
+        infos[-1]["human"]["takeover_steps"] / max(1, infos[-1]["human"]["takeovers"])
+    )  # noqa: E731
     assert per_takeover(sight) < per_takeover(approach)
 
 
@@ -156,7 +170,11 @@ def test_profiles_named_and_split():
     names = profile_names("joystick_helper")
     assert names == HELPER_NAMES and "oracle" in names and "distracted-novice" in names
     expert, novice = get_helper_profile("attentive-expert"), get_helper_profile("distracted-novice")
-    assert expert.patience < novice.patience and expert.stick_noise < novice.stick_noise and expert.skill > novice.skill
+    assert (
+        expert.patience < novice.patience
+        and expert.stick_noise < novice.stick_noise
+        and expert.skill > novice.skill
+    )
     assert get_helper_profile("noisy-0.3").stick_noise == 0.3 and get_helper_profile("laggy-0.2").lag == 0.2
     assert get_helper_profile("slow-3").reaction_delay == 3
     card = hrc_bench.cards.load_card(TASK)

@@ -39,7 +39,7 @@ def finished(tmp_path_factory):
 
 
 def test_setup_i_writes_a_valid_results_file(finished):
-    out, path = finished
+    _, path = finished
     results = load_results(path)
     card = load_card(TASK)
     assert len(results.records) == 7 * 3  # the final test: 3 episodes from each start
@@ -52,7 +52,9 @@ def test_setup_i_writes_a_valid_results_file(finished):
     assert set(data["training"]["quality_classes"]) == set(stage_runs.QUALITY)
     best = max(run["stages"], key=lambda s: (s["total_success"], -s["steps"]))
     assert run["best"]["total_success"] == best["total_success"]
-    assert all(0 <= r["total_success"] <= 7 and 1 <= r["steps"] <= card.max_episode_steps for r in results.records)
+    assert all(
+        0 <= r["total_success"] <= 7 and 1 <= r["steps"] <= card.max_episode_steps for r in results.records
+    )
 
 
 def test_setup_i_resumes_after_a_crash(tmp_path, monkeypatch):
@@ -68,7 +70,9 @@ def test_setup_i_resumes_after_a_crash(tmp_path, monkeypatch):
     monkeypatch.setattr(stage_runs, "validate", crash_on_second)
     with pytest.raises(KeyboardInterrupt):
         stage_runs.run_setup_i(TASK, [0], "smoke", tmp_path, progress=False, override=TINY)
-    state = json.loads((tmp_path / "td3/warehouse_collect/smoke/run0/setup_i/checkpoint/state.json").read_text())
+    state = json.loads(
+        (tmp_path / "td3/warehouse_collect/smoke/run0/setup_i/checkpoint/state.json").read_text()
+    )
     assert state["stage"] == 1
     monkeypatch.setattr(stage_runs, "validate", real)
     path = stage_runs.run_setup_i(TASK, [0], "smoke", tmp_path, progress=False, override=TINY)
@@ -82,7 +86,10 @@ def test_setup_ii_with_and_without_help(finished):
         TASK, [0], "smoke", out, helpers=("casual",), progress=False, override=TINY, all_runs=True
     )
     a, b = json.loads(with_help.read_text()), json.loads(without.read_text())
-    assert a["meta"]["method"] == stage_runs.METHODS["td3_help"] and b["meta"]["method"] == stage_runs.METHODS["td3_no_help"]
+    assert (
+        a["meta"]["method"] == stage_runs.METHODS["td3_help"]
+        and b["meta"]["method"] == stage_runs.METHODS["td3_no_help"]
+    )
     assert len(load_results(with_help).records) == len(load_results(without).records) == 21
     comparison = a["training"]["comparison"]
     assert comparison["runs"] == [0] and comparison["helpers"] == {"0": "casual"}

@@ -1,0 +1,325 @@
+"""Train the study's CNN on auto-labelled StationAssist demonstrations and run it as the controller.
+
+    python baselines/cnn.py --task HRC/StationAssistSmall-v0 --train D1 [D2] --val D3 --test D4 \\
+        [--budget smoke|full] [--seeds 0-2] [--out DIR] [--publish]
+    python baselines/cnn.py --task HRC/StationAssistSmall-v0 --reference hold random oracle [--out DIR] [--publish]
+
+Reports validation and test accuracy like the study's Table II (against Algorithm 1's labels,
+and against the simulator's ground truth), then evaluates the trained CNN in closed loop at
+10 Hz under the task card's protocol (held-out assemblers: success, waiting time, safety
+violations). One run folder per seed, DIR/cnn/<task>/<d1|d1d2...>/<budget>/seed<k>/ (config,
+exact command, commit, per-epoch checkpoint, model, evaluation); a killed run started again
+with the same command resumes from its checkpoint. Results file:
+DIR/submissions/cnn_<d1|d1d2>_<task>_<budget>.json. ``--reference`` evaluates the reference
+policies instead (always hold, uniform random, the oracle that knows the person's plan).
+The demonstrations must be built first: ``hrc-bench datasets build --task TASK``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrc_bench.cli import EXIT_USAGE, UsageError, parse_seeds
+
+REFERENCES = {
+    "hold": "Always hold (the robot never moves)",
+    "random": "Random policy",
+    "oracle": "Oracle that knows the person's plan",
+}
+
+
+def _accuracies(model: Any, demos: dict[str, Any], split: dict[str, list[str]]) -> dict[str, float]:
+    from hrc_bench.algos.cnn import predict
+
+    out = {}
+    for role, names in split.items():
+        images = np.concatenate([demos[n].images for n in names])
+        pred = predict(model, images)
+        out[role] = float(np.mean(pred == np.concatenate([demos[n].labels for n in names])))
+        out[f"{role}_truth"] = float(np.mean(pred == np.concatenate([demos[n].truth for n in names])))
+    return out
+
+
+def train_seed(
+    task: str,
+    card: Any,
+    seed: int,
+    budget: str,
+    hp: dict[str, Any],
+    split: dict[str, list[str]],
+    demos: dict[str, Any],
+    run_dir: Path,
+    tag: str,
+    progress: bool,
+) -> dict[str, Any]:
+    """Train one seed (resuming from its checkpoint), measure accuracy, evaluate in closed loop."""
+    import torch
+    from tqdm.auto import tqdm
+
+    from hrc_bench.algos.cnn import CNNConfig, CNNPolicy, save_model, train
+    from hrc_bench.io import atomic_write_json
+    from hrc_bench.protocol import _git_commit, evaluate
+
+    done = run_dir / "eval.json"
+    if done.exists():
+        return json.loads(done.read_text())
+    torch.set_num_threads(int(hp.get("threads", 1)))
+    values = card.budget(budget).values
+    config = CNNConfig(
+        lr=hp["lr"],
+        lr_decay=hp["lr_decay"],
+        batch_size=hp["batch_size"],
+        epochs=values["epochs"],
+        validate_every=values["validate_every"],
+        seed=seed,
+    )
+    atomic_write_json(
+        run_dir / "config.json",
+        {
+            "algo": "cnn",
+            "task": task,
+            "seed": seed,
+            "budget": budget,
+            "budget_values": values,
+            "split": split,
+            "hyperparameters": hp,
+            "command": " ".join([Path(sys.executable).name, *sys.argv]),
+            "commit": _git_commit(),
+        },
+    )
+    images = np.concatenate([demos[n].images for n in split["train"]])
+    labels = np.concatenate([demos[n].labels for n in split["train"]])
+    val = split["validation"]
+    bar = tqdm(
+        total=config.epochs, desc=f"cnn {tag} seed {seed}", unit="epoch", disable=not progress, leave=False
+    )
+
+    def report(epoch: int, epochs: int, stats: dict[str, float]) -> None:
+        bar.n = epoch
+        bar.set_postfix(loss=f"{stats['loss']:.3f}", best_val=f"{stats['best_val']:.3f}")
+        bar.refresh()
+
+    model, history = train(
+        images,
+        labels,
+        np.concatenate([demos[n].images for n in val]),
+        np.concatenate([demos[n].labels for n in val]),
+        card_classes(task),
+        config,
+        checkpoint=run_dir / "checkpoint.pt",
+        progress=report,
+    )
+    bar.close()
+    save_model(model, run_dir / "model.pt")
+    accuracy = _accuracies(model, demos, split)
+    start = time.perf_counter()
+    records = evaluate(
+        CNNPolicy(model), card, policy_id=f"cnn-{tag}", train_seed=seed, env_id=task, progress=progress
+    )
+    summary = {
+        "records": records,
+        "accuracy": accuracy,
+        "train_wall_time_s": round(history["wall_time_s"], 3),
+        "eval_wall_time_s": round(time.perf_counter() - start, 3),
+        "best_iteration": history["best_iteration"],
+        "iterations": history["iteration"],
+        "history": history["history"],
+    }
+    atomic_write_json(done, summary)
+    (run_dir / "checkpoint.pt").unlink(missing_ok=True)
+    return summary
+
+
+def card_classes(task: str) -> int:
+    import gymnasium as gym
+
+    env = gym.make(task)
+    n = int(env.action_space.n)  # type: ignore[attr-defined]
+    env.close()
+    return n
+
+
+def run_cnn(args: argparse.Namespace) -> Path:
+    from tqdm.auto import tqdm
+
+    from hrc_bench import station_datasets
+    from hrc_bench.cards import load_card, slug
+    from hrc_bench.io import atomic_write_json
+    from hrc_bench.protocol import results_file
+    from hrc_bench.runs import load_hyperparams
+
+    card = load_card(args.task)
+    card.budget(args.budget)
+    hp = load_hyperparams("cnn", args.task)
+    seeds = parse_seeds(args.seeds) if args.seeds else list(card.train_seeds)
+    split = {"train": args.train, "validation": [args.val], "test": [args.test]}
+    names = [*args.train, args.val, args.test]
+    if len(set(names)) != len(names):
+        raise UsageError(f"--train, --val and --test must be different demonstrations, got {names}")
+    demos = {n: station_datasets.load(args.task, n) for n in names}
+    tag = "".join(n.lower() for n in args.train)
+    base = Path(args.out) / "cnn" / slug(args.task) / tag / args.budget
+    per_seed = {}
+    for seed in tqdm(
+        seeds, desc=f"cnn {tag} {args.task} [{args.budget}]", unit="seed", disable=args.no_progress
+    ):
+        per_seed[seed] = train_seed(
+            args.task,
+            card,
+            seed,
+            args.budget,
+            hp,
+            split,
+            demos,
+            base / f"seed{seed}",
+            tag,
+            not args.no_progress,
+        )
+    records = [r for s in seeds for r in per_seed[s]["records"]]
+    acc = {str(s): per_seed[s]["accuracy"] for s in seeds}
+
+    def mean(key: str) -> float:
+        return round(100 * float(np.mean([a[key] for a in acc.values()])), 2)
+
+    cfg = station_datasets.config(args.task)
+    label_errors = {
+        n: round(100 * station_datasets.label_error(demos[n].labels, demos[n].truth), 2) for n in names
+    }
+    table = {
+        "train": "+".join(args.train),
+        "validation": args.val,
+        "test": args.test,
+        "train_images": int(sum(len(demos[n].labels) for n in args.train)),
+        "validation_pct": mean("validation"),
+        "test_pct": mean("test"),
+        "validation_truth_pct": mean("validation_truth"),
+        "test_truth_pct": mean("test_truth"),
+        "seeds": len(seeds),
+    }
+    results = results_file(
+        records,
+        method=f"CNN (train {'+'.join(args.train)}, validate {args.val})",
+        task=args.task,
+        budget=args.budget,
+        train_seeds=seeds,
+        hyperparameters={**hp, "budget": card.budget(args.budget).values, "split": split, "dt": cfg.dt},
+        wall_time_s=sum(per_seed[s]["train_wall_time_s"] for s in seeds),
+        training={
+            "accuracy_table": table,
+            "accuracy": acc,
+            "label_error_pct": label_errors,
+            "dt": cfg.dt,
+            "train_wall_time_s": {str(s): per_seed[s]["train_wall_time_s"] for s in seeds},
+            "best_iteration": {str(s): per_seed[s]["best_iteration"] for s in seeds},
+            "study": {k: v for k, v in card.reference.items() if k != "source"},
+        },
+    )
+    name = f"cnn_{tag}_{slug(args.task)}_{args.budget}.json"
+    path = atomic_write_json(Path(args.out) / "submissions" / name, results)
+    if args.publish:
+        atomic_write_json(Path("leaderboards") / "submissions" / name, results)
+    success = np.mean([r["success"] for r in records])
+    print(
+        f"{'train':<8} {'val':<4} {'test':<4} {'images':>6} {'val %':>7} {'test %':>7}  (vs ground truth: val, test)"
+    )
+    print(
+        f"{table['train']:<8} {args.val:<4} {args.test:<4} {table['train_images']:>6} {table['validation_pct']:>7.2f} "
+        f"{table['test_pct']:>7.2f}  ({table['validation_truth_pct']:.2f}, {table['test_truth_pct']:.2f})"
+    )
+    print(
+        f"closed loop on {len(records)} episodes: success {100 * success:.1f}%, mean waiting time "
+        f"{np.mean([r['waiting_time'] for r in records]):.1f} s, safety violations "
+        f"{sum(r['safety_violations'] for r in records)}; training "
+        f"{np.mean([per_seed[s]['train_wall_time_s'] for s in seeds]):.0f} s per seed"
+    )
+    return path
+
+
+def run_references(args: argparse.Namespace) -> list[Path]:
+    import gymnasium as gym
+
+    from hrc_bench.cards import load_card, slug
+    from hrc_bench.envs.station_assist import HoldPolicy, StationOracle
+    from hrc_bench.io import atomic_write_json
+    from hrc_bench.policies import RandomPolicy
+    from hrc_bench.protocol import evaluate, results_file
+
+    card = load_card(args.task)
+    paths = []
+    for name in args.reference:
+        if name not in REFERENCES:
+            raise UsageError(f"unknown reference policy {name!r}; known: {', '.join(REFERENCES)}")
+        policy: Any = {"hold": HoldPolicy, "oracle": StationOracle}.get(name)
+        policy = RandomPolicy(gym.make(args.task).action_space) if policy is None else policy()
+        start = time.perf_counter()
+        records = evaluate(policy, card, policy_id=name, env_id=args.task, progress=not args.no_progress)
+        results = results_file(
+            records,
+            method=REFERENCES[name],
+            task=args.task,
+            budget="none",
+            train_seeds=[],
+            wall_time_s=time.perf_counter() - start,
+        )
+        file_name = f"{name}_{slug(args.task)}.json"
+        paths.append(atomic_write_json(Path(args.out) / "submissions" / file_name, results))
+        if args.publish:
+            atomic_write_json(Path("leaderboards") / "submissions" / file_name, results)
+        print(
+            f"{name}: success {100 * np.mean([r['success'] for r in records]):.1f}%, mean waiting time "
+            f"{np.mean([r['waiting_time'] for r in records]):.1f} s, safety violations "
+            f"{sum(r['safety_violations'] for r in records)} over {len(records)} episodes"
+        )
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", required=True, help="HRC/StationAssistSmall-v0 or HRC/StationAssist-v0")
+    parser.add_argument("--train", nargs="+", default=["D1"], help="training demonstrations, e.g. D1 D2")
+    parser.add_argument("--val", default="D3", help="validation demonstration")
+    parser.add_argument("--test", default="D4", help="test demonstration")
+    parser.add_argument(
+        "--budget", default="smoke", choices=["smoke", "full"], help="budget tier of the task card"
+    )
+    parser.add_argument("--seeds", default=None, help="train seeds, e.g. 0-2 (default: the card's)")
+    parser.add_argument("--out", default="runs", help="output folder")
+    parser.add_argument(
+        "--reference",
+        nargs="+",
+        default=None,
+        metavar="POLICY",
+        help="evaluate reference policies: hold random oracle",
+    )
+    parser.add_argument(
+        "--publish", action="store_true", help="also copy the results to leaderboards/submissions"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    args = parser.parse_args(argv)
+
+    from hrc_bench.cards import CardError
+    from hrc_bench.datasets import DatasetMissingError
+
+    try:
+        if not args.task.startswith("HRC/StationAssist"):
+            raise UsageError(
+                f"the CNN baseline is for HRC/StationAssist-v0 and its variants, got {args.task!r}"
+            )
+        paths = run_references(args) if args.reference else [run_cnn(args)]
+    except (UsageError, CardError, DatasetMissingError, ValueError) as e:
+        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
