@@ -17,7 +17,7 @@ TASK = "HRC/WarehouseCollect-v0"
 STOP = np.array([0.5, 0.5], dtype=np.float32)  # both wheels stopped: the robot makes no progress
 
 
-def stalled_episode(human: str, seed: int = 0, steps: int = 200):
+def stalled_episode(human: str | JoystickHelperProfile, seed: int = 0, steps: int = 200):
     """A robot that never moves, with ``human`` watching: the info of each step."""
     env = gym.make(TASK, human=human)
     env.reset(seed=seed, options={"start": 0})
@@ -136,12 +136,11 @@ def test_lag_repeats_the_last_command_at_its_rate(lag):
 
 
 def test_release_on_sight_hands_back_sooner_than_on_approach():
-    sight = stalled_episode("patience-3") and stalled_episode("casual")
-    approach = stalled_episode("careful")
-    per_takeover = lambda infos: (
-        infos[-1]["human"]["takeover_steps"] / max(1, infos[-1]["human"]["takeovers"])
-    )  # noqa: E731
-    assert per_takeover(sight) < per_takeover(approach)
+    def steps_per_takeover(release: str) -> float:
+        infos = stalled_episode(JoystickHelperProfile(name=release, patience=3, release=release))
+        return infos[-1]["human"]["takeover_steps"] / max(1, infos[-1]["human"]["takeovers"])
+
+    assert steps_per_takeover("sight") < steps_per_takeover("approach")
 
 
 def test_skill_and_noise_slow_the_rescue():
