@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from hrc_bench.cli import EXIT_USAGE, UsageError, parse_seeds
+from hrc_bench.cli import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -21,15 +21,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task", required=True, help="task id, e.g. HRC/LetterAssembly-v0")
     parser.add_argument("--algo", default="dqfd", choices=["dqfd", "dqn"], help="dqn: no demonstrations")
     parser.add_argument("--seeds", default="0-4", help="train seeds, e.g. 0-4 or 0,2")
-    parser.add_argument(
-        "--budget", default="smoke", choices=["smoke", "full"], help="budget tier of the task card"
-    )
     parser.add_argument("--human", default=None, help="training human profile (default: the card's first)")
-    parser.add_argument("--out", default="runs", help="output folder")
-    parser.add_argument(
-        "--publish", action="store_true", help="also copy the results to leaderboards/submissions"
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_run_arguments(parser)
     args = parser.parse_args(argv)
 
     from hrc_bench.cards import CardError

@@ -16,7 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from hrc_bench.cli import EXIT_USAGE, UsageError, parse_seeds
+from hrc_bench.cli import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -25,14 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--seeds", default=None, help="runs' train seeds, e.g. 0-9 (default: the budget's runs)"
     )
-    parser.add_argument(
-        "--budget", default="smoke", choices=["smoke", "full"], help="budget tier of the task card"
-    )
-    parser.add_argument("--out", default="runs", help="output folder")
-    parser.add_argument(
-        "--publish", action="store_true", help="also copy the results to leaderboards/submissions"
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_run_arguments(parser)
     args = parser.parse_args(argv)
 
     from hrc_bench.cards import CardError

@@ -18,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from hrc_bench.cli import EXIT_USAGE, UsageError, parse_seeds
+from hrc_bench.cli import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -26,19 +26,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task", default="HRC/WarehouseCollect-v0", help="task id")
     parser.add_argument("--seeds", default=None, help="runs' train seeds (default: the budget's runs)")
     parser.add_argument(
-        "--budget", default="smoke", choices=["smoke", "full"], help="budget tier of the task card"
-    )
-    parser.add_argument(
         "--helpers", default=None, help="comma-separated helper profiles (default: the card's test helpers)"
     )
     parser.add_argument(
         "--all-runs", action="store_true", help="continue every run, not only the imperfect ones"
     )
-    parser.add_argument("--out", default="runs", help="output folder (the one td3.py wrote)")
-    parser.add_argument(
-        "--publish", action="store_true", help="also copy the results to leaderboards/submissions"
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_run_arguments(parser, "output folder (the one td3.py wrote)")
     args = parser.parse_args(argv)
 
     from hrc_bench.cards import CardError

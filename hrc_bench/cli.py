@@ -40,6 +40,18 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
+def add_run_arguments(parser: argparse.ArgumentParser, out_help: str = "output folder") -> None:
+    """The options every baseline script shares: --budget, --out, --publish, --no-progress."""
+    parser.add_argument(
+        "--budget", default="smoke", choices=["smoke", "full"], help="budget tier of the task card"
+    )
+    parser.add_argument("--out", default="runs", help=out_help)
+    parser.add_argument(
+        "--publish", action="store_true", help="also copy the results to leaderboards/submissions"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
 # -- commands ------------------------------------------------------------------------------------------------
 
 

@@ -214,7 +214,7 @@ def train_seed(
             progress_state["episodes"] += 1
             bar.update(1)
         progress_state["wall_time_s"] = elapsed + time.perf_counter() - start
-        _checkpoint(model, ckpt, progress_state)
+        save_checkpoint(model, ckpt, progress_state)
     bar.close()
     wall = elapsed + time.perf_counter() - start
 
@@ -234,14 +234,16 @@ def train_seed(
     return summary
 
 
-def _checkpoint(model: Any, ckpt: Path, state: dict[str, Any]) -> None:
-    """Write model, buffer and progress; progress.json last, so a checkpoint with it is complete."""
-    ckpt.mkdir(parents=True, exist_ok=True)
-    model.save(ckpt / "model.tmp.zip")
-    os.replace(ckpt / "model.tmp.zip", ckpt / "model.zip")
-    model.save_replay_buffer(ckpt / "buffer.tmp.pkl")
-    os.replace(ckpt / "buffer.tmp.pkl", ckpt / "buffer.pkl")
-    atomic_write_json(ckpt / "progress.json", state)
+def save_checkpoint(
+    model: Any, folder: Path, state: dict[str, Any], state_file: str = "progress.json"
+) -> None:
+    """Write model, replay buffer, then ``state_file``: a folder that has it is complete."""
+    folder.mkdir(parents=True, exist_ok=True)
+    model.save(folder / "model.tmp.zip")
+    os.replace(folder / "model.tmp.zip", folder / "model.zip")
+    model.save_replay_buffer(folder / "buffer.tmp.pkl")
+    os.replace(folder / "buffer.tmp.pkl", folder / "buffer.pkl")
+    atomic_write_json(folder / state_file, state)
 
 
 def train_and_evaluate(

@@ -24,7 +24,6 @@ from its last stage (reseeded from the stage reached).
 
 from __future__ import annotations
 
-import os
 import shutil
 import sys
 import time
@@ -37,7 +36,7 @@ import numpy as np
 from hrc_bench.cards import TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_json
 from hrc_bench.protocol import _git_commit, evaluate, results_file, sb3_policy
-from hrc_bench.runs import load_hyperparams
+from hrc_bench.runs import load_hyperparams, save_checkpoint
 
 QUALITY = ("very good", "good", "bad", "very bad")
 METHODS = {
@@ -113,13 +112,8 @@ def quality(total_success: float, problems: list[list[str]]) -> str:
 
 # -- checkpoints -------------------------------------------------------------------------------
 def _save(model: Any, folder: Path, state: dict[str, Any]) -> None:
-    """Model, replay buffer, then the state file: a folder with ``state.json`` is complete."""
-    folder.mkdir(parents=True, exist_ok=True)
-    model.save(folder / "model.tmp.zip")
-    os.replace(folder / "model.tmp.zip", folder / "model.zip")
-    model.save_replay_buffer(folder / "buffer.tmp.pkl")
-    os.replace(folder / "buffer.tmp.pkl", folder / "buffer.pkl")
-    atomic_write_json(folder / "state.json", state)
+    """Model, replay buffer, then ``state.json``: a folder with ``state.json`` is complete."""
+    save_checkpoint(model, folder, state, "state.json")
 
 
 def _load_state(folder: Path) -> dict[str, Any] | None:
