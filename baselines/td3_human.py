@@ -6,8 +6,8 @@
 Every run that Setup I (baselines/td3.py, same --out and --budget) left imperfect continues
 from its best stage twice, for the budget's help stages: Setup II-a with a joystick helper in
 the loop (HumanTD3: the helper's actions in a 200-step buffer, human reward 0.1, no exploration
-noise), one held-out test helper per run in turn unless --helpers says otherwise; and Setup II-b,
-plain TD3 for the same budget, the control. Writes DIR/submissions/td3_help_*.json and
+noise), run k helped by the card's held-out test helper number k mod 3 (or of --helpers); and
+Setup II-b, plain TD3 for the same budget, the control. Writes DIR/submissions/td3_help_*.json and
 td3_no_help_*.json, and prints the paired difference (with minus without help) with its
 bootstrap CI. Resumable like td3.py.
 """

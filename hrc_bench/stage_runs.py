@@ -436,10 +436,8 @@ def run_setup_ii(
     if not imperfect:
         raise NothingToHelp(f"no imperfect run among {seeds}: every one is 'very good'; nothing to help")
     with_help, without = [], []
-    for i, s in enumerate(
-        tqdm(imperfect, desc=f"TD3 Setup II {task} [{budget}]", unit="run", disable=not progress)
-    ):
-        helper = helpers[i % len(helpers)]
+    for s in tqdm(imperfect, desc=f"TD3 Setup II {task} [{budget}]", unit="run", disable=not progress):
+        helper = helpers[s % len(helpers)]  # by seed: the same helper however the runs are split
         with_help.append(setup_ii(card, s, values, base / f"run{s}", True, helper, progress))
         without.append(setup_ii(card, s, values, base / f"run{s}", False, helper, progress))
 
