@@ -27,9 +27,13 @@ def _substeps(env: Any) -> int:
 
 
 def physics_share(
-    env: gym.Env, steps: int = 2000, seed: int = 0, episode_steps: int | None = None
+    env: gym.Env, steps: int = 2000, seed: int = 0, episode_steps: int | None = None, loop: bool = False
 ) -> dict[str, Any]:
-    """Time ``steps`` env steps with uniform random actions against raw ``mj_step`` on copies of the state."""
+    """Time ``steps`` env steps with uniform random actions against raw ``mj_step`` on copies of the state.
+
+    The raw physics is one ``mj_step(model, data, nstep)`` call per env step (what the env itself
+    calls), or with ``loop`` ``nstep`` separate calls (each with its Python call overhead).
+    """
     u = env.unwrapped
     model, data = u.model, u.data  # type: ignore[attr-defined]
     nstep = _substeps(u)
@@ -49,9 +53,15 @@ def physics_share(
         scratch.ctrl[:] = data.ctrl  # what the env commanded for this step
         scratch.mocap_pos[:] = data.mocap_pos
         scratch.mocap_quat[:] = data.mocap_quat
-        t0 = clock()
-        mujoco.mj_step(model, scratch, nstep)
-        t_raw += clock() - t0
+        if loop:
+            t0 = clock()
+            for _ in range(nstep):
+                mujoco.mj_step(model, scratch)
+            t_raw += clock() - t0
+        else:
+            t0 = clock()
+            mujoco.mj_step(model, scratch, nstep)
+            t_raw += clock() - t0
         length += 1
         if terminated or truncated or (episode_steps is not None and length >= episode_steps):
             env.reset()

@@ -50,6 +50,7 @@ WHEEL_SPEED = 8.5
 """Wheel speed (rad/s) of action 1; 0.03 m wheels, so about 0.25 m/s of travel."""
 IR_RANGE = 0.2
 """Infrared sensors see up to 0.2 m; the reading is 1 - distance / 0.2, and 0 when nothing is near."""
+_IR_SCALE = 1.0 / IR_RANGE
 ROBOT_RADIUS = 0.09
 APPROACH_DISTANCE = 0.02
 """A box counts as approached when it is within 2 cm of the robot's bounding circle."""
@@ -399,7 +400,7 @@ class WarehouseCollectEnv(gym.Env):
         np.dot(self._ray_xy1_t, self._ray_onehot, out=self._stats)
         (_, g, w), (_, sgx, swx), (_, sgy, swy) = self._stats.tolist()
         self._green = g
-        obs = [1.0 - v * (1.0 / IR_RANGE) if v < IR_RANGE else 0.0 for v in ir]
+        obs = [1.0 - v * _IR_SCALE if v < IR_RANGE else 0.0 for v in ir]
         obs += (
             g,
             w,

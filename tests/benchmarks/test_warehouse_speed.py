@@ -15,7 +15,7 @@ import hrc_bench  # noqa: F401
 from hrc_bench.speed import physics_share
 
 STEPS = 2000
-REPEATS = 3
+REPEATS = 5
 
 
 def best_share(task: str, repeats: int = REPEATS, **kwargs) -> dict:
