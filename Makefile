@@ -11,6 +11,7 @@ SEEDS  ?= 0-4          # train seeds of `make full` (the task card's five)
 SMOKE_SEEDS ?= 0-2     # `make smoke` trains three, to stay within a few minutes on two cores
 TASK   := HRC/LetterAssembly-v0
 WAREHOUSE := HRC/WarehouseCollect-v0
+STATION := HRC/StationAssistSmall-v0
 export MINARI_DATASETS_PATH ?= $(CURDIR)/runs/minari
 
 .PHONY: setup smoke full test lint docs-figure clean
@@ -33,6 +34,9 @@ smoke: setup
 	$(BIN)/python baselines/td3.py --task $(WAREHOUSE) --budget smoke --out runs/smoke
 	$(BIN)/python baselines/td3_human.py --task $(WAREHOUSE) --budget smoke --out runs/smoke
 	$(BIN)/python baselines/anchors.py --task $(WAREHOUSE) --out runs/smoke
+	$(BIN)/hrc-bench datasets build --task $(STATION)
+	$(BIN)/python baselines/cnn.py --task $(STATION) --train D1 --val D3 --test D4 --budget smoke --seeds 0 --out runs/smoke
+	$(BIN)/python baselines/cnn.py --task $(STATION) --reference hold random oracle --out runs/smoke
 	$(BIN)/hrc-bench leaderboard build --submissions runs/smoke/submissions --out runs/smoke/leaderboard --print
 
 full: setup
@@ -43,6 +47,10 @@ full: setup
 	$(BIN)/python baselines/td3.py --task $(WAREHOUSE) --budget full --out runs/full --publish
 	$(BIN)/python baselines/td3_human.py --task $(WAREHOUSE) --budget full --out runs/full --publish
 	$(BIN)/python baselines/anchors.py --task $(WAREHOUSE) --out runs/full --publish
+	$(BIN)/hrc-bench datasets build --task $(STATION)
+	$(BIN)/python baselines/cnn.py --task $(STATION) --reference hold random oracle --out runs/full --publish
+	$(BIN)/python baselines/cnn.py --task $(STATION) --train D1 --val D3 --test D4 --budget full --out runs/full --publish
+	$(BIN)/python baselines/cnn.py --task $(STATION) --train D1 D2 --val D3 --test D4 --budget full --out runs/full --publish
 	$(BIN)/hrc-bench leaderboard build --print
 	$(BIN)/python baselines/plot_letter_assembly.py --runs runs/full --out docs/letter_assembly_training.png
 	$(BIN)/python baselines/plot_warehouse_collect.py --runs runs/full --out docs/warehouse_collect_training.png

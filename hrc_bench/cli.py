@@ -100,6 +100,10 @@ def load_policy(spec: str, env: Any, algo: str | None) -> Any:
 
     if spec.startswith("builtin:"):
         return builtin_policy(spec.split(":", 1)[1], env)
+    if spec.endswith(".pt"):  # a StationAssist CNN (baselines/cnn.py)
+        from hrc_bench.algos.cnn import CNNPolicy, load_model
+
+        return CNNPolicy(load_model(spec))
     if spec.endswith(".zip"):
         if not Path(spec).is_file():
             raise UsageError(f"--policy {spec}: no such model file")

@@ -118,5 +118,11 @@ def builtin_policy(name: str, env: Any) -> Any:
     if name == "random":
         return RandomPolicy(env.action_space)
     if name == "expert":
-        return ScriptedCollector() if hasattr(env.unwrapped, "remaining_boxes") else ExpertPolicy()
+        if hasattr(env.unwrapped, "remaining_boxes"):
+            return ScriptedCollector()
+        if hasattr(env.unwrapped, "hazard"):  # StationAssist: the oracle that knows the person's plan
+            from hrc_bench.envs.station_assist import StationOracle
+
+            return StationOracle()
+        return ExpertPolicy()
     raise ValueError(f"unknown built-in policy {name!r}; known: {', '.join(BUILTIN)}")

@@ -17,7 +17,11 @@ beside the Minari datasets of the other tasks), with arrays
   truth behaviour (0 hold, k move to station k), ``poses`` (N, 6) chassis pose per image;
 - ``move_times`` (M,), ``stop_times`` (S,), ``stop_poses`` (S, 6): the study's time series;
 - ``labels`` (N,) int64: Algorithm 1's labels at the card's ``dt``;
-- ``meta``: a JSON string (task, name, demonstrator, seed, sample_hz, dt, label_error, format).
+- ``meta``: a JSON string (task, name, demonstrator, seed, rounds, sample_hz, dt, label_error, format).
+
+A demonstration is ``rounds`` vehicles assembled in a row (about 600 images at 2 Hz): about
+7 MB at 128 x 48, and about 440 MB of raw images at the study's 800 x 300 (build those only
+if you mean to train at full resolution).
 """
 
 from __future__ import annotations

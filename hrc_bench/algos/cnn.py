@@ -164,7 +164,7 @@ def train(
             loss = nn.functional.cross_entropy(model(x[batch]), y[batch])
             loss.backward()
             optimizer.step()
-            losses.append(float(loss))
+            losses.append(float(loss.detach()))
             state["iteration"] += 1
             if state["iteration"] % config.validate_every == 0:
                 validate()

@@ -127,11 +127,11 @@ class StationRenderer:
 
     # -- primitives (design coordinates) ------------------------------------------------------------------
 
-    def _window(self, lo: np.ndarray, hi: np.ndarray) -> tuple[int, int, int, int] | None:
-        j0 = max(int(np.floor(lo[0] * self.sx)), 0)
-        j1 = min(int(np.ceil(hi[0] * self.sx)) + 1, self.width)
-        i0 = max(int(np.floor(lo[1] * self.sy)), 0)
-        i1 = min(int(np.ceil(hi[1] * self.sy)) + 1, self.height)
+    def _window(self, x0: float, y0: float, x1: float, y1: float) -> tuple[int, int, int, int] | None:
+        j0 = max(int(x0 * self.sx), 0)
+        j1 = min(int(x1 * self.sx) + 2, self.width)
+        i0 = max(int(y0 * self.sy), 0)
+        i1 = min(int(y1 * self.sy) + 2, self.height)
         return None if j0 >= j1 or i0 >= i1 else (i0, i1, j0, j1)
 
     def rect(
@@ -139,26 +139,28 @@ class StationRenderer:
     ) -> None:
         """A rectangle with half sizes ``hx`` along unit vector ``axis`` and ``hy`` across it."""
         hx, hy = hx + self.pad, hy + self.pad
-        ext = np.abs(axis[0]) * np.array([hx, hy]) + np.abs(axis[1]) * np.array([hy, hx])
-        w = self._window(center - ext, center + ext)
+        cx, cy, ax, ay = float(center[0]), float(center[1]), float(axis[0]), float(axis[1])
+        ex, ey = abs(ax) * hx + abs(ay) * hy, abs(ay) * hx + abs(ax) * hy
+        w = self._window(cx - ex, cy - ey, cx + ex, cy + ey)
         if w is None:
             return
         i0, i1, j0, j1 = w
-        dx = self.x[None, j0:j1] - np.float32(center[0])
-        dy = self.y[i0:i1, None] - np.float32(center[1])
-        along = dx * np.float32(axis[0]) + dy * np.float32(axis[1])
-        across = dy * np.float32(axis[0]) - dx * np.float32(axis[1])
+        dx = self.x[None, j0:j1] - np.float32(cx)
+        dy = self.y[i0:i1, None] - np.float32(cy)
+        along = dx * np.float32(ax) + dy * np.float32(ay)
+        across = dy * np.float32(ax) - dx * np.float32(ay)
         mask = (np.abs(along) <= hx) & (np.abs(across) <= hy)
         img[i0:i1, j0:j1][mask] = self._colors[color]
 
     def disc(self, img: np.ndarray, center: np.ndarray, r: float, color: str) -> None:
         r = r + self.pad
-        w = self._window(center - r, center + r)
+        cx, cy = float(center[0]), float(center[1])
+        w = self._window(cx - r, cy - r, cx + r, cy + r)
         if w is None:
             return
         i0, i1, j0, j1 = w
-        dx = self.x[None, j0:j1] - np.float32(center[0])
-        dy = self.y[i0:i1, None] - np.float32(center[1])
+        dx = self.x[None, j0:j1] - np.float32(cx)
+        dy = self.y[i0:i1, None] - np.float32(cy)
         img[i0:i1, j0:j1][dx * dx + dy * dy <= r * r] = self._colors[color]
 
     def segment(self, img: np.ndarray, p: np.ndarray, q: np.ndarray, half_width: float, color: str) -> None:
@@ -168,7 +170,7 @@ class StationRenderer:
             self.rect(img, (p + q) / 2, d / length, length / 2, half_width, color)
 
     def box(self, img: np.ndarray, x0: float, y0: float, x1: float, y1: float, color: str) -> None:
-        w = self._window(np.array([x0, y0]), np.array([x1, y1]))
+        w = self._window(x0, y0, x1, y1)
         if w is not None:
             i0, i1, j0, j1 = w
             cols = (self.x[j0:j1] >= x0) & (self.x[j0:j1] <= x1)
@@ -219,7 +221,7 @@ class StationRenderer:
         self.rect(img, c, ux, BODY[0] * sx, BODY[1] * sy, "body")
         (cx, cy), (hx, hy) = CABIN
         self.rect(img, view.point(np.array([cx, cy])), ux, hx * sx, hy * sy, "cabin")
-        for part in np.flatnonzero(installed):
+        for part in (int(i) for i in np.flatnonzero(installed)):
             px, py = PART_HALF[part]
             at = view.point(PART_CENTERS[part])
             self.rect(img, at, ux, px * sx, py * sy, PART_COLORS[part])

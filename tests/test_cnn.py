@@ -1,0 +1,161 @@
+"""The study's CNN: its architecture, that it learns at the smoke budget, resuming, the baseline script."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import hrc_bench  # noqa: F401
+from hrc_bench import station_datasets as sd
+from hrc_bench.algos.cnn import CNNConfig, CNNPolicy, StationCNN, accuracy, load_model, save_model, train
+from hrc_bench.cards import load_card
+
+SMALL = "HRC/StationAssistSmall-v0"
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def test_architecture_matches_the_study():
+    model = StationCNN(300, 800, 5)
+    assert model.n_flat == 4160  # the study's flatten: 13 x 5 x 64
+    convs = [m for m in model.features if isinstance(m, torch.nn.Conv2d)]
+    assert [c.out_channels for c in convs] == [16, 32, 32, 64, 64, 64]
+    assert all(c.kernel_size == (3, 3) and c.stride == (1, 1) for c in convs)
+    dense = [m for m in model.head if isinstance(m, torch.nn.Linear)]
+    assert [(d.in_features, d.out_features) for d in dense] == [(4160, 512), (512, 256), (256, 5)]
+    assert StationCNN(48, 128, 5).n_flat == 128  # the small configuration: 2 x 1 x 64
+
+
+def test_normalisation_is_per_image_and_channel():
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 256, (3, 12, 20, 3)).astype(np.uint8)
+    images[1] //= 4  # a darker image normalises to the same statistics
+    x = StationCNN.normalize(torch.from_numpy(images))
+    assert x.shape == (3, 3, 12, 20)
+    assert torch.allclose(x.mean(dim=(2, 3)), torch.zeros(3, 3), atol=1e-5)
+    assert torch.allclose(x.std(dim=(2, 3), unbiased=False), torch.ones(3, 3), atol=1e-4)
+
+
+def _toy(n=120, seed=0):
+    """Images whose class is the colour of a square: learnable in a few epochs."""
+    rng = np.random.default_rng(seed)
+    labels = rng.integers(0, 3, n)
+    images = rng.integers(0, 30, (n, 24, 32, 3)).astype(np.uint8)
+    for i, y in enumerate(labels):
+        images[i, 6:18, 8:24, y] = 250
+    return images, labels
+
+
+def test_resumed_training_is_identical(tmp_path):
+    images, labels = _toy()
+    config = CNNConfig(epochs=4, validate_every=1, batch_size=50)
+    straight, h1 = train(images, labels, images, labels, 3, config)
+
+    class Killed(Exception):
+        pass
+
+    def kill_after_two(epoch, epochs, stats):
+        if epoch == 2:
+            raise Killed
+
+    ckpt = tmp_path / "checkpoint.pt"
+    with pytest.raises(Killed):
+        train(images, labels, images, labels, 3, config, checkpoint=ckpt, progress=kill_after_two)
+    resumed, h2 = train(images, labels, images, labels, 3, config, checkpoint=ckpt)
+    assert h2["iteration"] == h1["iteration"] and h2["best_val"] == h1["best_val"]
+    for (k, a), b in zip(straight.state_dict().items(), resumed.state_dict().values(), strict=True):
+        assert torch.equal(a, b), k
+
+
+def test_keeps_the_best_validation_parameters(tmp_path):
+    images, labels = _toy()
+    model, history = train(
+        images, labels, images, labels, 3, CNNConfig(epochs=6, validate_every=2, batch_size=40)
+    )
+    assert accuracy(model, images, labels) == history["best_val"] > 0.9
+    save_model(model, tmp_path / "model.pt")
+    again = load_model(tmp_path / "model.pt")
+    assert accuracy(again, images, labels) == history["best_val"]
+
+
+def test_learns_at_the_smoke_budget():
+    """On D1 at the card's smoke budget the loss falls well below what the label frequencies alone give."""
+    budget = load_card(SMALL).budget("smoke")
+    d1, d3 = sd.record(SMALL, "D1"), sd.record(SMALL, "D3")
+    config = CNNConfig(epochs=budget["epochs"], validate_every=budget["validate_every"])
+    model, history = train(d1.images, d1.labels, d3.images, d3.labels, 5, config)
+    prior = np.bincount(d1.labels, minlength=5) / len(d1.labels)
+    entropy = -float(np.sum(prior[prior > 0] * np.log(prior[prior > 0])))  # the loss of guessing by frequency
+    assert history["history"][-1]["loss"] < 0.85 * entropy
+    assert history["best_val"] >= float(np.mean(d3.labels == 0))
+    env = gym.make(SMALL)
+    obs, _ = env.reset(seed=0)
+    assert env.action_space.contains(CNNPolicy(model)(obs))
+
+
+def _run_script(args: list[str]) -> int:
+    sys.path.insert(0, str(ROOT / "baselines"))
+    try:
+        import cnn as script  # baselines/cnn.py
+    finally:
+        sys.path.pop(0)
+    return script.main(args)
+
+
+def test_baseline_script_missing_dataset_names_the_build_command(capsys):
+    assert _run_script(["--task", SMALL, "--train", "D1", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "hrc-bench datasets build --task HRC/StationAssistSmall-v0" in err and err.count("\n") == 1
+
+
+def test_baseline_script_rejects_overlapping_splits(capsys):
+    assert _run_script(["--task", SMALL, "--train", "D1", "--val", "D1", "--no-progress"]) == 2
+    assert "must be different demonstrations" in capsys.readouterr().err
+
+
+@pytest.mark.expensive
+def test_baseline_script_at_smoke_budget(tmp_path, capsys):
+    """The CI run: train on D1 at the smoke budget, report accuracy, evaluate in closed loop, write results."""
+    from hrc_bench.leaderboard import load_results
+
+    sd.build(SMALL)
+    out = tmp_path / "runs"
+    args = ["--task", SMALL, "--train", "D1", "--budget", "smoke", "--seeds", "0", "--out", str(out)]
+    assert _run_script([*args, "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert "closed loop on 9 episodes" in printed
+    path = out / "submissions" / "cnn_d1_station_assist_small_smoke.json"
+    results = load_results(path)
+    assert len(results.records) == 9 and {r["human"] for r in results.records} == {"slow", "hasty", "short"}
+    table = results.training["accuracy_table"]
+    assert table["train"] == "D1" and table["validation"] == "D3" and 0 <= table["test_pct"] <= 100
+    assert all("waiting_time" in r and "safety_violations" in r for r in results.records)
+    # a second call finds the finished seed and rewrites the same records without training again
+    assert _run_script([*args, "--no-progress"]) == 0
+    assert json.loads(path.read_text())["records"] == [dict(r) for r in results.records]
+
+
+def test_reference_policies_write_results(tmp_path, capsys):
+    from hrc_bench.leaderboard import load_results
+
+    assert (
+        _run_script(["--task", SMALL, "--reference", "oracle", "--out", str(tmp_path), "--no-progress"]) == 0
+    )
+    assert "oracle: success 100.0%" in capsys.readouterr().out
+    results = load_results(tmp_path / "submissions" / "oracle_station_assist_small.json")
+    assert len(results.records) == 9 and all(r["safety_violations"] == 0 for r in results.records)
+    assert _run_script(["--task", SMALL, "--reference", "psychic", "--no-progress"]) == 2
+    assert "unknown reference policy 'psychic'; known: hold, random, oracle" in capsys.readouterr().err
