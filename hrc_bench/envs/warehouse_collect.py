@@ -140,9 +140,10 @@ class WarehouseCollectEnv(gym.Env):
     MuJoCo model ``assets/warehouse_collect.xml``, timestep 0.02 s, 20 substeps per action. The
     timestep is the largest that keeps the simulation stable and accurate: over states from
     random driving (wall and box contacts included), one 400 ms action at 0.02 s ends a mean
-    2.0 mm (p99 5 mm) from the same action simulated at 0.5 ms, without the chassis lifting
-    off; at 0.04 s the mean error triples (5.9 mm, p99 18 mm). ``tests/test_warehouse_collect.py``
-    re-measures this. The wheels are velocity servos with a torque limit, so the robot
+    1.9 mm (p99 5.1 mm) from the same action simulated at 0.5 ms, without the chassis lifting
+    off (at most 1.2 mm): 2% of the 0.1 m a full-speed action covers. At 0.04 s the mean error
+    triples (5.8 mm, p99 18 mm); 0.01 s would halve it (0.7 mm) at twice the cost.
+    ``tests/test_warehouse_collect.py`` re-measures this (against 1 ms). The wheels are velocity servos with a torque limit, so the robot
     accelerates like a small robot rather than instantly.
 
     ## Human model
