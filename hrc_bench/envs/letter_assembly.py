@@ -10,20 +10,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from hrc_bench.envs.common import check_discrete_action, human_rng
 from hrc_bench.humans.oracle_acceptor import OracleAcceptor, OracleAcceptorProfile
 from hrc_bench.humans.profiles import get_profile
 
 DEFAULT_PRODUCTS = ("ROBOTICS", "MACHINES", "INFOTECH")
 DEFAULT_BLOCKS = "ABCEFHIMNOORSTX"
-
-# Salt of the human's random stream: derived from the same seed as the world's, but separate,
-# so policies evaluated on one seed face the same person (common random numbers).
-HUMAN_STREAM = 0x48524332
-
-
-def human_rng(seed: int) -> np.random.Generator:
-    """The human's generator for an episode seed (a separate stream from ``env.np_random``)."""
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(HUMAN_STREAM,))))
 
 
 def resolve_blocks(products: Sequence[str], blocks: str | None) -> str:
@@ -56,23 +48,7 @@ def resolve_blocks(products: Sequence[str], blocks: str | None) -> str:
 
 def check_action(action: Any, n: int) -> int:
     """The block index of an action, or a one-line error saying what was expected."""
-    if isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_)):
-        index = int(action)
-    elif (
-        isinstance(action, np.ndarray)
-        and action.shape in ((), (1,))
-        and np.issubdtype(action.dtype, np.integer)
-    ):
-        index = int(action.reshape(()))
-    else:
-        shape = getattr(action, "shape", None)
-        raise TypeError(
-            f"action must be an integer block index in [0, {n}), got {action!r} "
-            f"of type {type(action).__name__}" + (f" with shape {shape}" if shape is not None else "")
-        )
-    if not 0 <= index < n:
-        raise ValueError(f"action must be a block index in [0, {n}), got {index}")
-    return index
+    return check_discrete_action(action, n, kind="block index")
 
 
 class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from hrc_bench.envs import common
 from hrc_bench.envs.station_render import REST, TRAY_SLOTS, StationRenderer, chassis_view
 from hrc_bench.humans.assembler import (
     SUBASSEMBLY_PARTS,
@@ -37,28 +38,12 @@ HUMAN_STREAM = 0x53544153
 
 def human_rng(seed: int) -> np.random.Generator:
     """The human's generator for an episode seed (a separate stream from ``env.np_random``)."""
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(HUMAN_STREAM,))))
+    return common.human_rng(seed, HUMAN_STREAM)
 
 
 def check_action(action: Any, n: int) -> int:
     """The behaviour index of an action, or a one-line error saying what was expected."""
-    if isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_)):
-        index = int(action)
-    elif (
-        isinstance(action, np.ndarray)
-        and action.shape in ((), (1,))
-        and np.issubdtype(action.dtype, np.integer)
-    ):
-        index = int(action.reshape(()))
-    else:
-        shape = getattr(action, "shape", None)
-        raise TypeError(
-            f"action must be an integer in [0, {n}) (0 hold, k move to station k), got {action!r} "
-            f"of type {type(action).__name__}" + (f" with shape {shape}" if shape is not None else "")
-        )
-    if not 0 <= index < n:
-        raise ValueError(f"action must be in [0, {n}) (0 hold, k move to station k), got {index}")
-    return index
+    return common.check_discrete_action(action, n, note=" (0 hold, k move to station k)")
 
 
 def check_resolution(resolution: Any) -> tuple[int, int]:

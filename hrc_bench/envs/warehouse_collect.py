@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from hrc_bench.envs.letter_assembly import human_rng
+from hrc_bench.envs.common import human_rng
 from hrc_bench.humans.joystick_helper import JoystickHelper, JoystickHelperProfile
 
 ASSET = Path(__file__).resolve().parent / "assets" / "warehouse_collect.xml"
