@@ -22,6 +22,10 @@ env = gym.make("HRC/LetterAssembly-v0", human="mistake-0.1")
 env.reset(seed=0)
 env.step(env.action_space.sample())
 load_hyperparams("dqfd", "HRC/LetterAssembly-v0")
+env = gym.make("HRC/WarehouseCollect-v0", human="casual")  # its MuJoCo model ships in the wheel
+env.reset(seed=0)
+env.step(env.action_space.sample())
+load_hyperparams("td3", "HRC/WarehouseCollect-v0")
 print("ok")
 """
 
@@ -48,6 +52,8 @@ def test_wheel_ships_cards_and_works(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     assert "hrc_bench/tasks/letter_assembly.toml" in names
     assert "hrc_bench/hyperparams/dqfd.toml" in names
+    assert "hrc_bench/envs/assets/warehouse_collect.xml" in names
+    assert "hrc_bench/tasks/warehouse_collect.toml" in names
     target = tmp_path / "site"
     install = subprocess.run(
         [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
