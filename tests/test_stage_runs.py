@@ -107,3 +107,42 @@ def test_budget_errors():
     card = load_card(TASK)
     with pytest.raises(ValueError, match="steps must be at least stage_steps"):
         stage_runs.resolve_budget(card, "smoke", {"steps": 10, "stage_steps": 100})
+
+
+@pytest.fixture
+def finished_copy(finished, tmp_path):
+    """A fresh output folder holding only the finished Setup I run."""
+    import shutil
+
+    out, _ = finished
+    run = "td3/warehouse_collect/smoke/run0/setup_i"
+    shutil.copytree(out / run, tmp_path / run)
+    return tmp_path
+
+
+def test_setup_ii_resumes_after_a_crash(finished_copy, monkeypatch):
+    out = finished_copy
+    calls = []
+    real = stage_runs.validate
+
+    def crash_on_second(model, env, watch=False):
+        if not watch:
+            calls.append(1)
+            if len(calls) == 2:
+                raise KeyboardInterrupt  # killed during II-a's second help stage
+        return real(model, env, watch)
+
+    budget = {**TINY, "help_stages": 2}
+    monkeypatch.setattr(stage_runs, "validate", crash_on_second)
+    with pytest.raises(KeyboardInterrupt):
+        stage_runs.run_setup_ii(
+            TASK, [0], "smoke", out, helpers=("oracle",), progress=False, override=budget, all_runs=True
+        )
+    state = json.loads((out / "td3/warehouse_collect/smoke/run0/setup_iia/checkpoint/state.json").read_text())
+    assert state["stage"] == 1 and state["helper"] == "oracle"
+    monkeypatch.setattr(stage_runs, "validate", real)
+    with_help, _ = stage_runs.run_setup_ii(
+        TASK, [0], "smoke", out, helpers=("oracle",), progress=False, override=budget, all_runs=True
+    )
+    run = json.loads(with_help.read_text())["training"]["runs"]["0"]
+    assert [s["stage"] for s in run["stages"]] == [1, 2]  # stage 1 kept, only stage 2 trained again
