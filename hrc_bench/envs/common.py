@@ -16,6 +16,22 @@ def human_rng(seed: int, salt: int = HUMAN_STREAM) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(salt,))))
 
 
+def episode_human_rng(
+    env: Any, seed: int | None, current: np.random.Generator | None, salt: int = HUMAN_STREAM
+) -> np.random.Generator:
+    """The human's generator at a reset (call after ``super().reset(seed=seed)``).
+
+    A seeded reset derives it from the seed; the first unseeded reset follows the entropy
+    gymnasium drew for the world; later unseeded resets keep the running one (``current``).
+    """
+    if seed is not None:
+        return human_rng(seed, salt)
+    if current is None:
+        world_seed = env.np_random_seed
+        return human_rng(world_seed if world_seed >= 0 else int(env.np_random.integers(2**63)), salt)
+    return current
+
+
 def check_discrete_action(action: Any, n: int, kind: str = "", note: str = "") -> int:
     """The index of a ``Discrete(n)`` action, or a one-line error saying what was expected.
 

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hrc_bench.envs.common import check_discrete_action, human_rng
+from hrc_bench.envs.common import check_discrete_action, episode_human_rng, human_rng
 from hrc_bench.humans.oracle_acceptor import OracleAcceptor, OracleAcceptorProfile
 from hrc_bench.humans.profiles import get_profile
 
@@ -202,14 +202,7 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        if seed is not None:
-            self._human_rng = human_rng(seed)
-        elif not self._human_seeded:
-            # Unseeded first reset: follow the entropy gymnasium drew for the world.
-            world_seed = self.np_random_seed
-            self._human_rng = human_rng(
-                world_seed if world_seed >= 0 else int(self.np_random.integers(2**63))
-            )
+        self._human_rng = episode_human_rng(self, seed, self._human_rng if self._human_seeded else None)
         self._human_seeded = True
 
         options = options or {}

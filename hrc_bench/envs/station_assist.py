@@ -253,13 +253,9 @@ class StationAssistEnv(gym.Env[np.ndarray, np.int64]):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        if seed is not None:
-            self._human_rng = human_rng(seed)
-        elif not self._human_seeded:
-            world_seed = self.np_random_seed
-            self._human_rng = human_rng(
-                world_seed if world_seed >= 0 else int(self.np_random.integers(2**63))
-            )
+        self._human_rng = common.episode_human_rng(
+            self, seed, self._human_rng if self._human_seeded else None, HUMAN_STREAM
+        )
         self._human_seeded = True
         options = options or {}
         start = options.get("start", "home")
