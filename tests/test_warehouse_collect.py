@@ -105,7 +105,7 @@ def test_observation_layout():
     assert (obs[:8] == 0).all()  # nothing within 0.2 m
     green, gray, gx, gy = obs[8], obs[9], obs[10], obs[11]
     assert 0 < green < 0.5 and gray > 0 and 0.35 < gx < 0.65 and gy > 0
-    for _ in range(25):  # drive through box 2 (approached: removed) to the north wall
+    for _ in range(40):  # drive through box 2 (approached: removed) to the north wall
         obs, *_ = env.step(np.array([1.0, 1.0], dtype=np.float32))
     assert (
         obs[:5].max() > 0.5 and (obs[5:8] == 0).all()
@@ -227,11 +227,11 @@ def driving_states():
     sig = mujoco.mjtState.mjSTATE_INTEGRATION
     states = []
     for _ in range(60):
-        d.ctrl[:2] = rng.uniform(-8.5, 8.5, 2) if rng.random() < 0.5 else 8.5
+        d.ctrl[:2] = rng.uniform(-wc.WHEEL_SPEED, wc.WHEEL_SPEED, 2) if rng.random() < 0.5 else wc.WHEEL_SPEED
         mujoco.mj_step(m, d, 400)
         state = np.empty(mujoco.mj_stateSize(m, sig))
         mujoco.mj_getState(m, d, state, sig)
-        states.append((state, rng.uniform(-8.5, 8.5, 2)))
+        states.append((state, rng.uniform(-wc.WHEEL_SPEED, wc.WHEEL_SPEED, 2)))
     return states
 
 
@@ -248,7 +248,7 @@ def test_scripted_collector_and_random_policy_anchor_the_task():
     scripted, random = ScriptedCollector(), RandomPolicy(env.action_space)
     for start in range(7):
         ep = run_episode(env, scripted, seed=start, options={"start": start})
-        assert ep.info["total_success"] == 7 and ep.length < 100
+        assert ep.info["total_success"] == 7 and ep.length < 160
     boxes = [
         run_episode(env, random, seed=s, options={"start": s % 7}).info["total_success"] for s in range(5)
     ]

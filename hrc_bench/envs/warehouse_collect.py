@@ -46,8 +46,12 @@ STARTS: tuple[tuple[float, float, float], ...] = (
 
 SUBSTEPS = 20
 """Physics steps per action: 20 x 0.02 s = the study's 400 ms action."""
-WHEEL_SPEED = 8.5
-"""Wheel speed (rad/s) of action 1; 0.03 m wheels, so about 0.25 m/s of travel."""
+WHEEL_SPEED = 3.4
+"""Wheel speed (rad/s) of action 1; 0.03 m wheels, so about 0.1 m/s of travel.
+
+Calibrated to the study's pace: at this speed the scripted controller, which knows where the
+boxes are, needs 132 of the 200 steps for all 7 boxes (the study's TD3 averaged 180 steps). At
+8.5 rad/s it needed 65 and TD3 72, too easy a task to leave the human helper anything to fix."""
 IR_RANGE = 0.2
 """Infrared sensors see up to 0.2 m; the reading is 1 - distance / 0.2, and 0 when nothing is near."""
 _IR_SCALE = 1.0 / IR_RANGE
@@ -65,6 +69,15 @@ APPROACH_REWARD = 100.0
 NO_GREEN_REWARD = -0.1
 
 GREEN, GRAY = 1, 2
+
+# Bound once for the step's hot path (a module-global lookup instead of two attribute lookups).
+_mj_step = mujoco.mj_step
+_multi_ray = mujoco.mj_multiRay
+_dot = np.dot
+_take = np.take
+_array = np.array
+_atan2 = math.atan2
+_FLOAT32 = np.float32
 
 
 def check_action(action: Any) -> tuple[float, float]:
@@ -98,8 +111,8 @@ class WarehouseCollectEnv(gym.Env):
 
     ## Action space
     ``Box(0, 1, (2,), float32)``: the speeds of the left and right wheels, held for 400 ms (one
-    step). 0 is full speed backwards, 0.5 stopped, 1 full speed forwards (8.5 rad/s, about
-    0.25 m/s; the study's -3..3). Finite values outside [0, 1] are clipped; NaN, infinite or
+    step). 0 is full speed backwards, 0.5 stopped, 1 full speed forwards (3.4 rad/s, about
+    0.1 m/s; the study's -3..3). Finite values outside [0, 1] are clipped; NaN, infinite or
     wrongly shaped actions raise ``ValueError``.
 
     ## Observation space
@@ -115,7 +128,7 @@ class WarehouseCollectEnv(gym.Env):
     | 12, 13 | mean x and mean y of the gray pixels |
 
     A proximity reading is ``1 - distance / 0.2 m``, and 0 when nothing is within 0.2 m. The
-    camera features come from a 16 x 12 grid of rays cast from the phone camera (50 deg
+    camera features come from 40 rays (8 columns x 5 rows) cast from the phone camera (50 deg
     vertical field of view, pitched 25 deg down, so its view spans from the horizon to 50 deg below it) with ``mujoco.mj_multiRay`` and classified by
     the geom they hit: no OpenGL, bit-identical on every machine. Sensor readings and camera
     rays use the state of the step's last physics substep (a 20 ms sensor latency).
@@ -140,9 +153,9 @@ class WarehouseCollectEnv(gym.Env):
     MuJoCo model ``assets/warehouse_collect.xml``, timestep 0.02 s, 20 substeps per action. The
     timestep is the largest that keeps the simulation stable and accurate: over states from
     random driving (wall and box contacts included), one 400 ms action at 0.02 s ends a mean
-    1.9 mm (p99 5.1 mm) from the same action simulated at 0.5 ms, without the chassis lifting
-    off (at most 1.2 mm): 2% of the 0.1 m a full-speed action covers. At 0.04 s the mean error
-    triples (5.8 mm, p99 18 mm); 0.01 s would halve it (0.7 mm) at twice the cost.
+    1.7 mm (p99 4.2 mm) from the same action simulated at 0.5 ms, without the chassis lifting
+    off: 4% of the 41 mm a full-speed action covers. At 0.04 s the error is 3.6 times larger
+    (6.0 mm, p99 16 mm); 0.01 s would cut it to 0.5 mm at twice the cost.
     ``tests/test_warehouse_collect.py`` re-measures this (against 1 ms). The wheels are velocity servos with a torque limit, so the robot
     accelerates like a small robot rather than instantly.
 
@@ -239,6 +252,21 @@ class WarehouseCollectEnv(gym.Env):
         self._cam_pos = self.data.cam_xpos[self._cam]
         self._cam_rot_t = self.data.cam_xmat[self._cam].reshape(3, 3).T  # columns: the camera axes
         self._obs = np.zeros(14, dtype=np.float32)
+        # mj_multiRay's arguments, bound once: the buffers it reads and writes are fixed.
+        self._ray_args = (
+            self._m,
+            self._d,
+            self._cam_pos,
+            self._ray_vec,
+            self._geomgroup,
+            1,
+            -1,
+            self._ray_geom,
+            self._ray_dist,
+            None,
+            self._nray,
+            CAMERA_CUTOFF,
+        )
         self._remaining: list[int] = []
         self._remaining_boxes: list[tuple[float, float, float]] = []
         self._pose = (0.0, 0.0, 0.0)
@@ -333,10 +361,11 @@ class WarehouseCollectEnv(gym.Env):
         ctrl = self._ctrl
         ctrl[0] = (2.0 * left - 1.0) * WHEEL_SPEED
         ctrl[1] = (2.0 * right - 1.0) * WHEEL_SPEED
-        mujoco.mj_step(self._m, self._d, SUBSTEPS)
+        _mj_step(self._m, self._d, SUBSTEPS)
         self._steps += 1
-        pose = self._pose = self._read_pose()
-        approached = self._approach(pose[0], pose[1])
+        x, y, _, qw, _, _, qz = self._qpos7.tolist()  # _read_pose, inlined on the hot path
+        pose = self._pose = (x, y, 2.0 * _atan2(qz, qw))
+        approached = self._approach(x, y)
         obs = self._observe()
         green = self._green
         r_green = green if green > 0.0 else 0.0
@@ -394,43 +423,40 @@ class WarehouseCollectEnv(gym.Env):
         return len(gone)
 
     def _observe(self) -> np.ndarray:
-        ir = self._sensordata.tolist()
+        # The step's hot path: few Python operations, no temporary arrays but the returned one.
+        self._cast_rays()
         # One (n_rays, 3) lookup and one product give, per class, its share of the image and
         # the share-weighted sums of its rays' x and y image coordinates.
-        np.take(self._class_onehot, self._cast_rays(), axis=0, out=self._ray_onehot)
-        np.dot(self._ray_xy1_t, self._ray_onehot, out=self._stats)
-        (_, g, w), (_, sgx, swx), (_, sgy, swy) = self._stats.tolist()
+        _take(self._class_onehot, self._ray_geom, axis=0, out=self._ray_onehot)
+        (_, g, w), (_, sgx, swx), (_, sgy, swy) = _dot(
+            self._ray_xy1_t, self._ray_onehot, out=self._stats
+        ).tolist()
         self._green = g
-        obs = [1.0 - v * _IR_SCALE if v < IR_RANGE else 0.0 for v in ir]
-        obs += (
+        a0, a1, a2, a3, a4, a5, a6, a7 = self._sensordata.tolist()  # the 8 rangefinders
+        obs = [
+            1.0 - a0 * _IR_SCALE if a0 < IR_RANGE else 0.0,
+            1.0 - a1 * _IR_SCALE if a1 < IR_RANGE else 0.0,
+            1.0 - a2 * _IR_SCALE if a2 < IR_RANGE else 0.0,
+            1.0 - a3 * _IR_SCALE if a3 < IR_RANGE else 0.0,
+            1.0 - a4 * _IR_SCALE if a4 < IR_RANGE else 0.0,
+            1.0 - a5 * _IR_SCALE if a5 < IR_RANGE else 0.0,
+            1.0 - a6 * _IR_SCALE if a6 < IR_RANGE else 0.0,
+            1.0 - a7 * _IR_SCALE if a7 < IR_RANGE else 0.0,
             g,
             w,
             sgx / g if g else 0.0,
             sgy / g if g else 0.0,
             swx / w if w else 0.0,
             swy / w if w else 0.0,
-        )
+        ]
         self._obs_list = obs  # what the helper reads (the caller may change the array it gets)
-        self._obs = np.array(obs, dtype=np.float32)
+        self._obs = _array(obs, dtype=_FLOAT32)
         return self._obs  # a new array each step: the env never writes to it again
 
     def _cast_rays(self) -> np.ndarray:
         """Id of the geom each camera ray hits (-1: none), rays in row-major image order."""
-        np.dot(self._ray_dirs, self._cam_rot_t, out=self._ray_vec3)
-        mujoco.mj_multiRay(
-            self._m,
-            self._d,
-            self._cam_pos,
-            self._ray_vec,
-            self._geomgroup,
-            1,
-            -1,
-            self._ray_geom,
-            self._ray_dist,
-            None,
-            self._nray,
-            CAMERA_CUTOFF,
-        )
+        _dot(self._ray_dirs, self._cam_rot_t, out=self._ray_vec3)
+        _multi_ray(*self._ray_args)
         return self._ray_geom
 
     def ray_classes(self) -> np.ndarray:
