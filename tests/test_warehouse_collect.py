@@ -246,9 +246,13 @@ def test_timestep_is_the_largest_accurate_one(driving_states):
 def test_scripted_collector_and_random_policy_anchor_the_task():
     env = gym.make(TASK)
     scripted, random = ScriptedCollector(), RandomPolicy(env.action_space)
+    lengths = []
     for start in range(7):
         ep = run_episode(env, scripted, seed=start, options={"start": start})
-        assert ep.info["total_success"] == 7 and ep.length < 160
+        assert ep.info["total_success"] == 7
+        lengths.append(ep.length)
+    # The wheel speed is calibrated on this (WHEEL_SPEED's docstring): 132 of 200 steps.
+    assert 125 <= np.mean(lengths) <= 140
     boxes = [
         run_episode(env, random, seed=s, options={"start": s % 7}).info["total_success"] for s in range(5)
     ]
