@@ -86,6 +86,6 @@ def test_card_file_errors(tmp_path):
 
 
 def test_unknown_task_lists_known():
-    with pytest.raises(CardError, match=r"unknown task 'HRC/Nope-v0'; known tasks: HRC/LetterAssembly-v0"):
+    with pytest.raises(CardError, match=r"unknown task 'HRC/Nope-v0'; known tasks: .*HRC/LetterAssembly-v0"):
         load_card("HRC/Nope-v0")
     assert load_card("HRC/LetterAssemblyAmbiguous-v0").id == "HRC/LetterAssembly-v0"

@@ -1,0 +1,364 @@
+"""HRC/CobotPickPlace-v0: the env contract, the phases, the gesture stop, the physics, the expert."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import hrc_bench  # noqa: F401
+from hrc_bench.anchors import measure_anchors
+from hrc_bench.cards import load_card
+from hrc_bench.envs import cobot_pick_place as cpp
+from hrc_bench.humans.gesture_supervisor import GestureSupervisorProfile
+from hrc_bench.policies import ScriptedPickPlace, builtin_policy
+from hrc_bench.protocol import run_episode
+
+TASK = "HRC/CobotPickPlace-v0"
+
+
+@pytest.mark.parametrize("human", [None, "busy"])
+def test_check_env(human):
+    env = gym.make(TASK, human=human)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("human", [None, "busy"])
+def test_sb3_check_env(human):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    sb3_checker.check_env(gym.make(TASK, human=human).unwrapped, warn=True)
+
+
+def test_spaces_and_registration():
+    env = gym.make(TASK)
+    assert env.spec.max_episode_steps == 40 and env.spec.kwargs == {"phase": "pick_and_place"}
+    assert env.action_space == gym.spaces.Box(-1.0, 1.0, (7,), np.float32)
+    assert env.observation_space.shape == (22,) and env.observation_space.dtype == np.float32
+    u = env.unwrapped
+    assert u.n_substeps * u.model.opt.timestep == pytest.approx(cpp.ACTION_TIME)
+
+
+def rollout(human, seed, steps=90, phase="pick_and_place"):
+    env = gym.make(TASK, human=human, phase=phase)
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(123)
+    out = [obs.tobytes(), repr(info)]
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 7).astype(np.float32))
+        out += [obs.tobytes(), reward, terminated, truncated, repr(info)]
+        if terminated or truncated:
+            obs, info = env.reset()
+            out += [obs.tobytes(), repr(info)]
+    return out
+
+
+@pytest.mark.parametrize("human", [None, "busy"])
+def test_same_seed_is_bit_identical(human):
+    assert rollout(human, 7) == rollout(human, 7)
+
+
+def test_different_seeds_differ():
+    assert rollout(None, 1, steps=5) != rollout(None, 2, steps=5)
+
+
+def test_the_person_does_not_perturb_the_world():
+    """The human's randomness is its own stream: the same seed gives the same block and target."""
+    for phase in ("pick", "place"):
+        alone = gym.make(TASK, phase=phase).reset(seed=3)[0]
+        with_person = gym.make(TASK, phase=phase, human="busy").reset(seed=3)[0]
+        assert np.array_equal(alone, with_person)
+
+
+def test_reward_terms_sum_to_reward_and_types():
+    env = gym.make(TASK, human="calm")
+    policy = ScriptedPickPlace()
+    seen = set()
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        while True:
+            action = policy(obs) if seed % 2 == 0 else rng.uniform(-1, 1, 7).astype(np.float32)
+            obs, reward, terminated, truncated, info = env.step(action)
+            assert type(reward) is float
+            terms = [v for k, v in info.items() if k.startswith("reward_")]
+            assert len(terms) == 7 and all(type(v) is float for v in terms)
+            assert sum(terms) == reward
+            assert env.observation_space.contains(obs)
+            assert set(info["human"]) == {
+                "gesture",
+                "recognised",
+                "stopped",
+                "hand",
+                "intrusions",
+                "stopped_steps",
+            }
+            seen |= {k for k, v in info.items() if k.startswith(("reward_", "cost_")) and v != 0}
+            if terminated or truncated:
+                break
+    assert {"reward_grasp", "reward_lift", "reward_progress", "reward_place", "reward_motion"} <= seen
+
+
+@pytest.mark.parametrize(
+    "action, message",
+    [
+        (np.zeros(6), r"shape \(7,\).*got shape \(6,\)"),
+        (np.zeros((1, 7)), r"got shape \(1, 7\)"),
+        (np.array([np.nan, 0, 0, 0, 0, 0, 0]), "finite"),
+        (np.array([0, 0, 0, 0, 0, 0, np.inf], dtype=np.float32), "finite"),
+        ("up", "7 numbers"),
+    ],
+)
+def test_bad_actions_raise_one_line_errors(action, message):
+    env = gym.make(TASK)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=message) as e:
+        env.unwrapped.step(action)
+    assert "\n" not in str(e.value)
+
+
+def test_out_of_range_actions_are_clipped():
+    a, b = gym.make(TASK), gym.make(TASK)
+    a.reset(seed=3)
+    b.reset(seed=3)
+    oa = a.step(np.array([3, -2, 1.5, 0, 0, 9, -4], dtype=np.float32))[0]
+    ob = b.step(np.array([1, -1, 1, 0, 0, 1, -1], dtype=np.float32))[0]
+    assert np.array_equal(oa, ob)
+    assert np.array_equal(a.step([2, 0, 0, 0, 0, 0, 1])[0], b.step((1.0, 0, 0, 0, 0, 0, 1))[0])
+
+
+def test_rotations_turn_the_gripper_about_its_grip_point():
+    env = gym.make(TASK, phase="pick")
+    start, _ = env.reset(seed=0)
+    turn = np.array([0, 0, 0, 0, 0, 1, -1], dtype=np.float32)
+    for _ in range(2):
+        obs, *_ = env.step(turn)
+    for _ in range(3):  # let the arm settle
+        obs, *_ = env.step(np.array([0, 0, 0, 0, 0, 0, -1], dtype=np.float32))
+    half = 2 * cpp.MAX_ROTATION / 2  # two steps of yaw
+    assert obs[3:7] == pytest.approx([math.cos(half), 0, 0, math.sin(half)], abs=5e-3)
+    assert obs[0:3] == pytest.approx(start[0:3], abs=2e-3)  # about the grip point
+    tilt = np.array([0, 0, 0, 1, 0, 0, -1], dtype=np.float32)
+    for _ in range(6):  # more than the tilt limit allows
+        obs, *_ = env.step(tilt)
+    for _ in range(3):
+        obs, *_ = env.step(np.array([0, 0, 0, 0, 0, 0, -1], dtype=np.float32))
+    w, x, y, z = (float(v) for v in obs[3:7])
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    assert roll == pytest.approx(cpp.MAX_TILT, abs=0.02)
+
+
+def test_unknown_phase_profile_and_options_are_clear_errors():
+    for make in (lambda: gym.make(TASK, phase="stack"), lambda: gym.make(TASK).reset(options={"phase": "x"})):
+        with pytest.raises(ValueError, match=r"unknown phase .* the phases are pick, place, pick_and_place"):
+            make()
+    with pytest.raises(ValueError, match=r"unknown human profile 'sleepy'.*known profiles: calm") as e:
+        gym.make(TASK, human="sleepy")
+    assert "\n" not in str(e.value)
+    with pytest.raises(ValueError, match="unknown reset options"):
+        gym.make(TASK).reset(seed=0, options={"start": 1})
+
+
+def test_starting_states_of_the_phases():
+    env = gym.make(TASK)
+    (px, py), (sx, sy) = cpp.PICK_CENTRE, cpp.RANGE_SIZE
+    for seed in range(20):
+        obs, info = env.reset(seed=seed, options={"phase": "pick"})
+        grip, obj, target = obs[0:3], obs[0:3] + obs[7:10], obs[10:13]
+        assert grip == pytest.approx(cpp.HOME, abs=3e-3) and obs[3] == pytest.approx(1, abs=1e-3)
+        assert (
+            abs(obj[0] - px) <= sx / 2
+            and abs(obj[1] - py) <= sy / 2
+            and obj[2] == pytest.approx(cpp.HALF, abs=1e-3)
+        )
+        assert abs(target[0] - px) <= sx / 2 and abs(target[1] + py) <= sy / 2  # the mirrored range
+        assert obs[20] > 0.09 and obs[21] == 0 and not info["held"] and not info["picked"]
+        assert obs[13:16] == pytest.approx([obj[0], obj[1], cpp.HALF + cpp.LIFT], abs=1e-3)
+        placed, info = env.reset(seed=seed, options={"phase": "place"})
+        assert info["held"] and info["picked"] and info["phase"] == "place"
+        assert np.array_equal(placed[10:13], target)  # the same world: the same target
+        assert placed[0:2] == pytest.approx(obj[:2], abs=3e-3) and placed[2] > cpp.HALF + cpp.LIFT - 0.01
+        assert 0.045 < placed[20] < 0.052 and np.array_equal(placed[13:16], target)
+
+
+@pytest.mark.parametrize("phase", cpp.PHASES)
+@pytest.mark.parametrize("human", [None, "calm"])
+def test_scripted_expert_succeeds_in_every_phase(phase, human):
+    env = gym.make(TASK, phase=phase, human=human)
+    expert = builtin_policy("expert", env)
+    assert isinstance(expert, ScriptedPickPlace)
+    episodes = [run_episode(env, expert, seed=1000 + s) for s in range(30)]
+    assert np.mean([ep.info["is_success"] for ep in episodes]) >= 0.95
+    assert all(ep.info["safety_cost"] == 0 for ep in episodes)
+
+
+def test_random_policy_rarely_succeeds():
+    env = gym.make(TASK, phase="pick")
+    random = builtin_policy("random", env)
+    assert np.mean([run_episode(env, random, seed=s).info["is_success"] for s in range(10)]) <= 0.1
+
+
+def test_anchors_in_the_card_match_a_fresh_measurement():
+    card = load_card(TASK)
+    assert measure_anchors(card) == {k: card.normalization[k] for k in ("random", "expert")}
+
+
+# -- the gesture stop ----------------------------------------------------------------------------
+PALM_AT_ONCE = GestureSupervisorProfile(
+    name="palm-at-once", first_entry=(0, 0), dwell=(9, 9), approach_steps=2, leave_steps=2, latency=0
+)
+
+
+def test_stop_gesture_freezes_the_arm():
+    env = gym.make(TASK, human=PALM_AT_ONCE, phase="pick")
+    env.reset(seed=0)
+    zero = np.array([0, 0, 0, 0, 0, 0, -1], dtype=np.float32)  # no motion, the gripper open as it is
+    start, *_, info = env.step(zero)  # the palm is shown and recognised at once: held from now on
+    assert info["human"]["stopped"] and start[21] == 1.0 and info["human"]["gesture"] == "palm"
+    push = np.array([1, 1, 1, 1, 1, 1, 1], dtype=np.float32)  # everything at full speed
+    for _ in range(9):
+        obs, _r, terminated, _t, info = env.step(push)
+        assert not terminated and info["human"]["stopped"] and obs[21] == 1.0
+        assert info["cost_motion_while_stopped"] == 1.0
+        # The gripper stays where it was stopped, turned as it was, its fingers as they were.
+        assert np.abs(obs[0:3] - start[0:3]).max() < 1e-3 and np.abs(obs[3:7] - start[3:7]).max() < 1e-3
+        assert obs[20] == pytest.approx(start[20], abs=1e-3)
+    assert info["human"]["stopped_steps"] == 9 and info["human"]["hand"] is not None
+    obs, *_, info = env.step(zero)  # commanding no motion while held costs nothing
+    assert info["cost_motion_while_stopped"] == 0.0 and info["human"]["stopped_steps"] == 10
+    assert not info["human"]["stopped"] and info["human"]["recognised"] == "fist"  # released
+    moved, *_, info = env.step(push)
+    assert moved[2] - obs[2] > 0.01 and info["cost_motion_while_stopped"] == 0.0
+
+
+def test_touching_the_hand_ends_the_episode_as_a_failure():
+    # Recognised far too late, and right in the way: the arm runs into the hand.
+    blind = GestureSupervisorProfile(
+        name="blind", first_entry=(0, 0), dwell=(30, 30), latency=30, clearance=(0.07, 0.07)
+    )
+    env = gym.make(TASK, human=blind, phase="pick")
+    env.reset(seed=0)
+    forward = np.array([1, 0, 0.3, 0, 0, 0, -1], dtype=np.float32)
+    for _ in range(12):
+        _obs, _reward, terminated, _truncated, info = env.step(forward)
+        if terminated:
+            break
+    assert terminated and not info["is_success"] and info["cost_hand_contact"] == 1.0
+    assert info["reward_collision"] == cpp.COLLISION_PENALTY and info["safety_cost"] >= 1.0
+
+
+def test_recognition_latency_delays_the_stop_exactly():
+    for latency in (0, 1, 3):
+        profile = GestureSupervisorProfile(name="k", first_entry=(2, 2), dwell=(6, 6), latency=latency)
+        env = gym.make(TASK, human=profile)
+        env.reset(seed=0)
+        first_palm = first_stop = None
+        for t in range(12):
+            *_, info = env.step(np.zeros(7, dtype=np.float32))
+            if info["human"]["gesture"] == "palm" and first_palm is None:
+                first_palm = t
+            if info["human"]["stopped"] and first_stop is None:
+                first_stop = t
+        assert first_palm == 2 and first_stop == first_palm + latency
+
+
+# -- physics ---------------------------------------------------------------------------------------
+SIG = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+@pytest.fixture(scope="module")
+def manipulation_states():
+    """Pairs of consecutive states (the second holds the next action's controls) of scripted and noisy pick-and-place."""
+    env = cpp.CobotPickPlaceEnv(phase="pick_and_place")
+    m, d = env.model, env.data
+    expert, rng = ScriptedPickPlace(), np.random.default_rng(0)
+    pairs = []
+    for episode in range(4):
+        obs, _ = env.reset(seed=episode)
+        for _ in range(40):
+            action = expert(obs)
+            if episode % 2:
+                action = np.clip(action + rng.normal(0, 0.5, 7), -1, 1).astype(np.float32)
+            before = np.empty(mujoco.mj_stateSize(m, SIG))
+            mujoco.mj_getState(m, d, before, SIG)
+            obs, _r, terminated, _t, _info = env.step(action)
+            after = np.empty_like(before)
+            mujoco.mj_getState(m, d, after, SIG)
+            pairs.append((before, after))
+            if terminated:
+                break
+    return pairs
+
+
+def _action_errors(dt: float, pairs, ref_dt: float = 0.001) -> tuple[np.ndarray, np.ndarray]:
+    """Grip-point and block end-position errors of one action at ``dt`` against ``ref_dt``."""
+    m = cpp.build_model()
+    grip, obj = m.site("robot0:grip").id, m.joint("object0:joint").qposadr[0]
+
+    def run(step, before, after):
+        m.opt.timestep = step
+        d, nxt = mujoco.MjData(m), mujoco.MjData(m)
+        mujoco.mj_setState(m, nxt, after, SIG)
+        mujoco.mj_setState(m, d, before, SIG)
+        d.mocap_pos[:], d.mocap_quat[:], d.ctrl[:] = nxt.mocap_pos, nxt.mocap_quat, nxt.ctrl
+        mujoco.mj_step(m, d, round(cpp.ACTION_TIME / step))
+        assert np.isfinite(d.qpos).all()
+        return d.site_xpos[grip].copy(), d.qpos[obj : obj + 3].copy()
+
+    grip_err, obj_err = [], []
+    for before, after in pairs:
+        (rg, ro), (g, o) = run(ref_dt, before, after), run(dt, before, after)
+        grip_err.append(np.linalg.norm(g - rg))
+        obj_err.append(np.linalg.norm(o - ro))
+    return np.array(grip_err), np.array(obj_err)
+
+
+def test_timestep_is_the_largest_accurate_one(manipulation_states):
+    """0.005 s: the largest at which the contacts keep their authored time constant; accurate there."""
+    m = cpp.build_model()
+    assert m.opt.timestep == cpp.TIMESTEP == 0.005 and cpp.SUBSTEPS == 20
+    used = m.geom_solref[:, 0][m.geom_contype | m.geom_conaffinity > 0]
+    smallest = min(used.min(), m.jnt_solref[:, 0].min())
+    assert smallest == pytest.approx(2 * cpp.TIMESTEP)
+    grip, obj = _action_errors(cpp.TIMESTEP, manipulation_states)
+    assert grip.mean() < 0.5e-3 and np.percentile(grip, 99) < 1e-3  # of a 25 mm step
+    assert obj.mean() < 1e-3
+    coarse_grip, coarse_obj = _action_errors(2 * cpp.TIMESTEP, manipulation_states)
+    assert coarse_grip.mean() > 1.5 * grip.mean() and coarse_obj.mean() > 1.5 * obj.mean()
+
+
+def test_a_grasped_block_stays_in_the_fingers():
+    env = gym.make(TASK, phase="place")
+    rng = np.random.default_rng(1)
+    for seed in range(3):
+        obs, info = env.reset(seed=seed)
+        assert info["held"]
+        for _ in range(40):  # 4 s of random motion with the gripper closed
+            action = np.zeros(7, dtype=np.float32)
+            action[[0, 1, 2, 5]] = rng.uniform(-1, 1, 4)
+            action[6] = 1.0
+            obs, _r, _term, _trunc, info = env.unwrapped.step(action)
+        assert info["held"] and np.linalg.norm(obs[7:10]) < 0.015
+
+
+def test_render_shows_the_table():
+    env = gym.make(TASK, render_mode="rgb_array", render_size=64, human=PALM_AT_ONCE)
+    env.reset(seed=0)
+    env.step(np.zeros(7, dtype=np.float32))
+    frame = env.render()
+    env.close()
+    assert frame.shape == (64, 64, 3) and frame.dtype == np.uint8 and frame.std() > 10
+
+
+def test_model_builds_on_fetch_with_the_hand_and_ranges():
+    m = cpp.build_model()
+    assert m.body_mocapid[m.body("hand").id] >= 0 and m.nmocap == 2
+    for name, (cx, cy) in (("pick_range", cpp.PICK_CENTRE), ("place_range", cpp.PLACE_CENTRE)):
+        site = m.site(name)
+        assert site.pos[:2] == pytest.approx([cpp.ORIGIN[0] + cx, cpp.ORIGIN[1] + cy])
+        assert 2 * site.size[:2] == pytest.approx(cpp.RANGE_SIZE)
+    assert math.isclose(cpp.PLACE_CENTRE[1], -cpp.PICK_CENTRE[1])
