@@ -6,10 +6,12 @@ state: ``share = raw physics time / env step time``, with the camera features an
 same way in the same run, is reported beside it. Two readings of "raw calls": one
 ``mj_step(m, d, 20)`` call (what the env calls: the strict one) and 20 separate calls.
 
-The task's target is 0.90, not reached yet: on the 2-core development machine the strict share
-measured 0.85 to 0.88 and the separate-calls one 0.87 to 0.91 (FetchPickAndPlace-v4: 0.55 to 0.59
-and 0.60). The assertion guards against regressions with room for a shared CI machine; it is a
-ratio, never an absolute time.
+The task's target is 0.90, not reached: on the 2-core development machine the strict share
+measured 0.85 to 0.89 and the separate-calls one 0.84 to 0.92 (FetchPickAndPlace-v4: 0.55 to 0.61).
+What the env adds is about 30 us per step on 230 to 330 us of physics: ~10 us in
+``mj_multiRay`` for the 40 camera rays, the rest Python (observation, reward terms, info, the
+helper, gymnasium's wrappers). The assertion guards against regressions with room for a shared
+CI machine; it is a ratio, never an absolute time.
 """
 
 from __future__ import annotations
