@@ -1,0 +1,175 @@
+"""The teleop partner: the statistics its parameters promise, its profiles, its calibration."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hrc_bench  # noqa: F401
+from hrc_bench.cards import load_card
+from hrc_bench.humans.profiles import TELEOP_NAMES, TELEOP_PARTNERS, get_teleop_profile, profile_names
+from hrc_bench.humans.teleop_partner import DT, TeleopPartner, TeleopPartnerProfile, min_jerk
+from hrc_bench.protocol import episode_seed, run_episode
+
+START = (0.0, 0.0, 0.2)
+BALL = (0.1, -0.05, 0.02)
+STILL = {"noise": 0.0, "tremor": 0.0, "perception_bias": (0.0, 0.0, 0.0), "amplitude_sd": 0.0}
+
+
+def commands(profile: TeleopPartnerProfile, steps: int, seed: int = 0, ee=START) -> np.ndarray:
+    """The partner's arriving commands while the robot stays at ``ee`` (open loop)."""
+    partner = TeleopPartner(profile)
+    partner.reset(np.random.default_rng(seed), START)
+    return np.array([partner.step(ee, BALL, BALL) for _ in range(steps)])
+
+
+@pytest.mark.parametrize("latency", [0, 1, 3, 6])
+def test_latency_is_exactly_k_steps(latency):
+    base = TeleopPartnerProfile(name="t", latency=0)
+    late = TeleopPartnerProfile(name="t", latency=latency)
+    now, delayed = commands(base, 40), commands(late, 40)
+    assert np.array_equal(delayed[latency:], now[: 40 - latency])
+    assert np.array_equal(delayed[:latency, :3], np.tile(START, (latency, 1)))  # the start, repeated
+
+
+@pytest.mark.parametrize("noise", [0.002, 0.01])
+def test_command_noise_has_the_profile_sd(noise):
+    # A partner who never starts moving: its commands are the start plus the noise.
+    resting = TeleopPartnerProfile(name="t", reaction_time=(1e4, 0.0), noise=noise, tremor=0.0, latency=0)
+    c = commands(resting, 4000)[:, :3] - np.array(START)
+    c = c[:, :2]  # z sits at the workspace's top: clipped
+    assert abs(c.std() / noise - 1) < 0.05 and abs(c.mean()) < 4 * noise / math.sqrt(c.size)
+
+
+def test_tremor_has_the_profile_amplitude_and_frequency():
+    shaky = TeleopPartnerProfile(
+        name="t", reaction_time=(1e4, 0.0), noise=0.0, tremor=0.004, tremor_hz=2.0, latency=0
+    )
+    x = commands(shaky, 400)[:, 0]
+    assert np.abs(x).max() == pytest.approx(0.004, rel=0.02)
+    spectrum = np.abs(np.fft.rfft(x))
+    assert np.fft.rfftfreq(400, DT)[spectrum.argmax()] == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize(("mean", "sd"), [(0.5, 0.0), (1.2, 0.0), (0.8, 0.3)])
+def test_reaction_time(mean, sd):
+    profile = TeleopPartnerProfile(name="t", reaction_time=(mean, sd), latency=0, **STILL)
+    first_moves = []
+    for seed in range(200 if sd else 3):
+        c = commands(profile, 60, seed=seed)
+        first_moves.append(int(np.argmax(np.abs(c[:, :3] - START).max(axis=1) > 0)))  # 0-based step
+    # The hand rests for round(reaction / 0.1 s) steps and moves in the next one.
+    if sd == 0:
+        assert set(first_moves) == {round(mean / DT)}
+    else:
+        assert np.mean(first_moves) * DT == pytest.approx(mean, abs=0.05)
+        assert np.std(first_moves) * DT == pytest.approx(sd, abs=0.05)
+
+
+def test_submovement_is_minimum_jerk_with_the_profile_peak_speed_and_overshoot():
+    profile = TeleopPartnerProfile(name="t", reaction_time=(0.0, 0.0), overshoot=0.2, latency=0, **STILL)
+    c = commands(profile, 60)[:, :3]
+    error = np.array(BALL) - np.array(START)
+    end = np.array(START) + 1.2 * error  # 20% past the ball
+    end[2] = max(end[2], 0.0)  # the workspace floor
+    n = math.ceil(1.875 * np.linalg.norm(end - START) / profile.peak_speed / DT)
+    assert c[n - 1] == pytest.approx(end, abs=1e-12)  # the first submovement ends there
+    s = np.arange(1, n + 1) / n
+    assert np.allclose(c[:n], START + np.outer([min_jerk(v) for v in s], end - START), atol=1e-12)
+    speed = np.linalg.norm(np.diff(c[:n], axis=0), axis=1).max() / DT
+    assert speed == pytest.approx(profile.peak_speed, rel=0.1)
+    assert min_jerk(0.0) == 0 and min_jerk(1.0) == 1 and min_jerk(0.5) == 0.5
+
+
+def test_corrective_looks_remove_the_skill_share_of_the_misjudgement():
+    profile = TeleopPartnerProfile(name="t", perception_bias=(0.05, 0.03, 0.02), skill=0.4)
+    partner = TeleopPartner(profile)
+    partner.reset(np.random.default_rng(3), START)
+    first = list(partner.bias)
+    while partner.submovements < 3:
+        partner.step(START, BALL, BALL)
+    while partner._move is not None:  # the third submovement finishes
+        partner.step(START, BALL, BALL)
+    assert partner.bias == pytest.approx([b * 0.6**3 for b in first])
+
+
+def test_partner_holds_within_its_tolerance_and_reaches_in_closed_loop():
+    env = gym.make("HRC/TeleopAssist-v0", control="human", human="expert")
+    episodes = [run_episode(env, lambda obs: np.zeros(4, np.float32), seed=s) for s in range(10)]
+    assert all(ep.info["is_success"] for ep in episodes)
+    assert np.mean([ep.info["operation_time"] for ep in episodes]) < 3.0
+    assert all(ep.info["operator_effort"] > 0.15 for ep in episodes)  # at least the way down
+
+
+def test_same_generator_same_partner_and_streams():
+    def run(seed):
+        return commands(get_teleop_profile("shaky-novice"), 100, seed=seed).tolist()
+
+    assert run(1) == run(1) and run(1) != run(2)
+
+
+def test_named_profiles_resolve_and_cover_the_card():
+    for name in TELEOP_NAMES:
+        assert get_teleop_profile(name).name == name
+    assert profile_names("teleop_partner") == TELEOP_NAMES
+    card = load_card("HRC/TeleopAssist-v0")
+    assert card.human_kind == "teleop_partner"
+    for name in (*card.train_humans, *card.test_humans, card.demonstrator):
+        get_teleop_profile(name)
+    expert, novice = get_teleop_profile("expert"), get_teleop_profile("novice")
+    assert expert.peak_speed > novice.peak_speed and expert.skill > novice.skill
+    assert max(expert.perception_bias) < min(novice.perception_bias) and expert.latency < novice.latency
+    assert set(TELEOP_PARTNERS) >= set(card.test_humans)
+
+
+@pytest.mark.parametrize(
+    ("name", "field", "value"),
+    [
+        ("latency-4", "latency", 4),
+        ("noisy-0.02", "noise", 0.02),
+        ("tremor-0.01", "tremor", 0.01),
+        ("skill-0.3", "skill", 0.3),
+    ],
+)
+def test_parameterised_profiles(name, field, value):
+    profile = get_teleop_profile(name)
+    assert getattr(profile, field) == value
+    assert profile.peak_speed == TeleopPartnerProfile().peak_speed
+
+
+def test_profile_errors_are_one_line():
+    with pytest.raises(
+        ValueError, match=r"unknown human profile 'grumpy' for the teleop partner; known profiles: expert"
+    ) as e:
+        get_teleop_profile("grumpy")
+    assert "\n" not in str(e.value)
+    with pytest.raises(TypeError, match="TeleopPartnerProfile"):
+        get_teleop_profile(3)
+    with pytest.raises(ValueError, match=r"'x': skill must be in \[0, 1\], got 1.5"):
+        TeleopPartnerProfile(name="x", skill=1.5)
+    with pytest.raises(ValueError, match=r"latency must be an integer >= 0"):
+        TeleopPartnerProfile(name="x", latency=1.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="unknown task 'stack'"):
+        TeleopPartner(TeleopPartnerProfile(), task="stack")
+
+
+def test_human_human_calibration_lands_near_the_study():
+    """Two held-out novices per pair reach the ball about as often and as fast as the study's pairs.
+
+    The study: 44.0 +- 27.2% success, 8.0 +- 3.5 s. The full calibration (50 seeds per test
+    profile) is in the card; here 20 seeds per profile, with room for their sampling error.
+    """
+    card = load_card("HRC/TeleopAssist-v0")
+    success, times = [], []
+    for partner in card.test_humans:
+        env = gym.make("HRC/TeleopAssist-v0", control="human_human", human=partner)
+        for i in range(20):
+            ep = run_episode(env, lambda obs: np.zeros(4, np.float32), seed=episode_seed(1000, i))
+            success.append(ep.info["is_success"])
+            if ep.info["is_success"]:
+                times.append(ep.info["operation_time"])
+    assert 0.30 <= np.mean(success) <= 0.60
+    assert 6.0 <= np.mean(times) <= 10.0
