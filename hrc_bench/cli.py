@@ -1,4 +1,4 @@
-"""The ``hrc-bench`` command: list, describe, evaluate, train, datasets, anchors, score, leaderboard.
+"""The ``hrc-bench`` command: list, describe, evaluate, train, datasets, anchors, dtw-score, score, leaderboard.
 
 Every command has ``--help``; bad input ends with one line on stderr and exit status 2.
 """
@@ -194,6 +194,11 @@ def cmd_datasets(args: argparse.Namespace) -> None:
 
         station_datasets.cli(args.action, args.task, args.tier, args.overwrite)
         return
+    if args.task.startswith("HRC/CobotPickPlace"):  # one dataset per sub-task and tier
+        from hrc_bench import cobot_datasets
+
+        cobot_datasets.cli(args.action, args.task, args.tier, args.overwrite)
+        return
     tiers = list(datasets.TIERS) if args.tier == "all" else [args.tier]
     for tier in tiers:
         if args.action == "build":
@@ -207,6 +212,32 @@ def cmd_datasets(args: argparse.Namespace) -> None:
         else:
             n = datasets.verify(args.task, tier)
             print(f"{datasets.dataset_id(args.task, tier)}: {n} episodes, identical to a fresh build")
+
+
+def cmd_dtw_score(args: argparse.Namespace) -> None:
+    from hrc_bench.cards import load_card
+
+    card = load_card(args.task)
+    if card.human_kind != "teleop_partner":
+        raise UsageError(f"dtw-score scores TeleopAssist operators; {args.task} has no teleop partner")
+    from hrc_bench.teleop_runs import dtw_score
+
+    guidance = None
+    if args.guidance != "builtin:expert":
+        if not args.guidance.endswith(".zip"):
+            raise UsageError(f"--guidance must be builtin:expert or a TQC model .zip, got {args.guidance!r}")
+        if not Path(args.guidance).is_file():
+            raise UsageError(f"--guidance {args.guidance}: no such model file")
+        from hrc_bench.teleop_runs import load_model
+
+        guidance = load_model(args.task, args.guidance)
+    result = dtw_score(args.task, args.human, args.seed, args.control, guidance)
+    verdict = "passes" if result["score"] >= args.pass_score else "does not pass"
+    print(
+        f"{args.task} seed {args.seed}, operator {args.human} (control={args.control}) against "
+        f"{args.guidance}: DTW distance {result['distance_m']:.3f} m over {result['operator_points']} and "
+        f"{result['guidance_points']} points; score {result['score']:.1f} / 100 ({verdict} at {args.pass_score:g})"
+    )
 
 
 def cmd_anchors(args: argparse.Namespace) -> None:
@@ -295,10 +326,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=["build", "verify"])
     p.add_argument("--task", required=True)
     p.add_argument(
-        "--tier", default="all", help="expert, non-expert, or all (default); StationAssist: D1..D4 or all"
+        "--tier",
+        default="all",
+        help="expert, non-expert, or all (default); StationAssist: D1..D4 or all; CobotPickPlace: expert, noisy, mixed or all",
     )
     p.add_argument("--overwrite", action="store_true", help="rebuild datasets that exist")
     p.set_defaults(func=cmd_datasets)
+
+    p = sub.add_parser(
+        "dtw-score", help="score an operator's trajectory against the agent's guidance (TeleopAssist, DTW)"
+    )
+    p.add_argument(
+        "--task", default="HRC/TeleopAssist-v0", help="HRC/TeleopAssist-v0 or its PickPlace variant"
+    )
+    p.add_argument("--human", required=True, help="teleop-partner profile of the operator, e.g. shaky-novice")
+    p.add_argument(
+        "--seed", type=int, required=True, help="reset seed of the episode (the same for the guidance)"
+    )
+    p.add_argument(
+        "--control",
+        default="human",
+        choices=["human", "human_agent", "human_human"],
+        help="who commands in the operator's episode (default human: the study's training, the agent only guides)",
+    )
+    p.add_argument(
+        "--guidance",
+        default="builtin:expert",
+        help="builtin:expert (default) or a TQC model .zip (baselines/tqc_her.py)",
+    )
+    p.add_argument("--pass-score", type=float, default=60.0, help="the pass mark (the study's 60)")
+    p.set_defaults(func=cmd_dtw_score)
 
     p = sub.add_parser("anchors", help="measure the normalization anchors (random and expert) of a task")
     p.add_argument("task")

@@ -1,0 +1,400 @@
+"""Train the pick and place sub-policies offline (CQL-SAC, SAC offline or BC), chain them, evaluate.
+
+    python baselines/cql_sac.py --task HRC/CobotPickPlace-v0 --dataset mixed --seeds 0-4 \\
+        [--budget smoke|full] [--algo cql_sac|sac|bc] [--out DIR] [--publish]
+
+The study's method: each sub-task (pick, place) is learned from its own offline dataset
+(``hrc-bench datasets build --task HRC/CobotPickPlace-v0`` builds them) for the budget's
+gradient steps, in epochs of ``epoch_steps``; after every epoch the sub-policy is evaluated on
+``eval_episodes`` episodes of its sub-task (the learning curves: success and return per epoch,
+beside the epoch's mean training losses). ``--algo sac`` is the same learner without the CQL
+penalty, ``--algo bc`` behaviour cloning on the same data for as many gradient steps (at most
+its ``gradient_steps`` in baselines/hyperparams/cql_sac.toml).
+
+The curve episodes are the same for every epoch, seed and method: reset seeds
+``episode_seed(CURVE_SEED, i)`` (disjoint from the protocol's eval seeds), with the card's train
+people in turn, never the held-out test ones, so nothing about them is seen before the final test.
+
+Chaining: the pick policy acts until the observation's desired object position (entries 13-15)
+equals the target (entries 10-12), which the env switches to once the block is picked (held at
+its lift height); the place policy acts from then on. The rule reads only the observation, so the
+chained policy is the policy of every phase: pick, place and pick_and_place, the protocol's three
+conditions, evaluated with the held-out test people.
+
+Run folders: DIR/<algo>/cobot_pick_place/<dataset>/<budget>/seed<k>/ with ``config.json``
+(resolved hyperparameters, budget, datasets and their cards, the exact command, the commit),
+per sub-task ``<phase>/checkpoint/`` (SB3 ``save`` of the model, or BC's weights, and
+``progress.json`` with the gradient steps done and the curve, after every epoch),
+``<phase>/curve.csv``, then ``<phase>/model.zip`` (BC: ``model.pt``) and ``<phase>/done.json``
+(curve, gradient steps, time) once the sub-task is trained, and ``eval.json`` (the protocol's
+records, which marks the seed done: a finished run is reused, not retrained). A killed run
+started again with the same command resumes from its last epoch, with the weights an
+uninterrupted run would have (each epoch is reseeded from the seed and the gradient steps done).
+Results file: DIR/submissions/<algo>_<dataset>_cobot_pick_place_<budget>.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import shutil
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.logger import KVWriter, Logger
+
+from hrc_bench.cli import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
+
+METHODS = {"cql_sac": "CQL-SAC", "sac": "SAC offline", "bc": "Behaviour cloning"}
+SUB_TASKS = ("pick", "place")
+CURVE_SEED = 2000
+"""Curve episode ``i`` resets with ``episode_seed(CURVE_SEED, i)``; the protocol's eval seeds are 1000-1002."""
+
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+def placing(obs: np.ndarray) -> bool:
+    """The block is picked: the desired object position (13-15) has switched to the target (10-12)."""
+    o = np.asarray(obs)
+    return bool(np.allclose(o[13:16], o[10:13], rtol=0.0, atol=1e-6))
+
+
+class ChainedPolicy:
+    """The pick policy until the block is picked (:func:`placing`), then the place policy."""
+
+    def __init__(self, pick: Policy, place: Policy) -> None:
+        self.pick, self.place = pick, place
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.place(obs) if placing(obs) else self.pick(obs)
+
+
+class EpochLog(KVWriter):
+    """Keeps what the SB3 logger dumped last (an epoch's mean training losses), for the curve."""
+
+    def __init__(self) -> None:
+        self.values: dict[str, float] = {}
+
+    def write(self, key_values: dict[str, Any], key_excluded: dict[str, Any], step: int = 0) -> None:
+        self.values = {k: float(v) for k, v in key_values.items() if k.startswith("train/")}
+
+
+def curve_point(
+    policy: Policy, task: str, phase: str, humans: tuple[str, ...], episodes: int
+) -> dict[str, float]:
+    """Success share and mean return of ``policy`` on the curve episodes of one sub-task."""
+    from hrc_bench.protocol import episode_seed, run_episode
+
+    envs: dict[str, gym.Env] = {}
+    success, returns = [], []
+    for i in range(episodes):
+        human = humans[i % len(humans)]
+        if human not in envs:
+            envs[human] = gym.make(task, phase=phase, human=human)
+        ep = run_episode(envs[human], policy, episode_seed(CURVE_SEED, i))
+        success.append(bool(ep.info["is_success"]))
+        returns.append(ep.ret)
+    for env in envs.values():
+        env.close()
+    return {"eval_success": float(np.mean(success)), "eval_return": float(np.mean(returns))}
+
+
+def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
+    from hrc_bench.io import atomic_write_text
+
+    keys: list[str] = []
+    for row in rows:
+        keys += [k for k in row if k not in keys]
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=keys, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, out.getvalue())
+
+
+def _epoch_seed(seed: int, done: int) -> int:
+    return int(np.random.SeedSequence([seed, done]).generate_state(1)[0])
+
+
+def train_phase(
+    algo: str,
+    task: str,
+    hp: dict[str, Any],
+    budget: dict[str, int],
+    tier: str,
+    phase: str,
+    seed: int,
+    folder: Path,
+    progress: bool = True,
+) -> tuple[Policy, dict[str, Any]]:
+    """Train one sub-policy offline (resuming from its checkpoint); return it and its summary."""
+    import torch
+    from tqdm.auto import tqdm
+
+    from hrc_bench import cobot_datasets
+    from hrc_bench.algos.cql_sac import CQLSAC, make_cql_sac
+    from hrc_bench.algos.offline import (
+        BehaviourCloning,
+        fill_replay_buffer,
+        load_offline_data,
+        train_offline,
+        transitions_from_minari,
+    )
+    from hrc_bench.cards import load_card
+    from hrc_bench.io import atomic_write_json
+    from hrc_bench.protocol import sb3_policy
+
+    torch.set_num_threads(1)  # small networks: one thread is fastest, and the budget is set for one core
+    env = gym.make(task, phase=phase)
+    suffix = ".pt" if algo == "bc" else ".zip"
+    done_file, ckpt = folder / "done.json", folder / "checkpoint"
+    if done_file.exists():
+        if algo == "bc":
+            return BehaviourCloning.load(
+                folder / "model.pt", env.observation_space, env.action_space
+            ), json.loads(done_file.read_text())
+        return sb3_policy(CQLSAC.load(folder / "model.zip", device="cpu")), json.loads(done_file.read_text())
+
+    total, epoch, n_eval = budget[f"{phase}_gradient_steps"], budget["epoch_steps"], budget["eval_episodes"]
+    if algo == "bc":
+        total = min(total, hp["bc"]["gradient_steps"])
+    humans = load_card(task).humans_for(task)[0]
+    dataset = cobot_datasets.load(task, tier, phase)
+    resuming = (ckpt / "progress.json").exists()
+    state: dict[str, Any] = (
+        json.loads((ckpt / "progress.json").read_text()) if resuming else {"gradient_steps": 0, "curve": []}
+    )
+    log = EpochLog()
+    learner: Any
+    if algo == "bc":
+        bc_hp = hp["bc"]
+        transitions = transitions_from_minari(dataset, env)
+        buffer = ReplayBuffer(
+            len(transitions.observations), env.observation_space, env.action_space, device="cpu", n_envs=1
+        )
+        fill_replay_buffer(buffer, transitions)
+        if resuming:
+            learner = BehaviourCloning.load(ckpt / "model.pt", env.observation_space, env.action_space)
+        else:
+            learner = BehaviourCloning(
+                env.observation_space, env.action_space, bc_hp["net_arch"], bc_hp["loss"], seed=seed
+            )
+        act: Policy = learner
+    else:
+        if resuming:
+            learner = CQLSAC.load(ckpt / "model.zip", env=env, device="cpu")
+        else:
+            learner = make_cql_sac(hp, env, seed, cql=algo == "cql_sac", device="cpu", buffer_size=1)
+        load_offline_data(learner, dataset)  # the same transitions, in the same order, as before a kill
+        learner.set_logger(Logger(folder=None, output_formats=[log]))
+        act = sb3_policy(learner)
+    start = time.perf_counter()
+    elapsed = float(state.get("wall_time_s", 0.0))
+    bar = tqdm(
+        total=total,
+        initial=state["gradient_steps"],
+        desc=f"{algo} seed {seed} {phase}",
+        unit="step",
+        disable=not progress,
+        leave=False,
+    )
+    while state["gradient_steps"] < total:
+        done = state["gradient_steps"]
+        chunk = min(epoch, total - done)
+        if algo == "bc":
+            losses = learner.fit(
+                buffer, chunk, bc_hp["batch_size"], bc_hp["learning_rate"], seed=_epoch_seed(seed, done)
+            )
+            train = {"train/bc_loss": float(np.mean(losses))}
+        else:
+            train_offline(learner, chunk, epoch_length=chunk, total_gradient_steps=total)
+            train = dict(log.values)
+        state["gradient_steps"] = done + chunk
+        point = curve_point(act, task, phase, humans, n_eval)
+        state["wall_time_s"] = round(elapsed + time.perf_counter() - start, 3)
+        state["curve"].append(
+            {"epoch": len(state["curve"]) + 1, "gradient_steps": done + chunk, **point, **train,
+             "wall_time_s": state["wall_time_s"]}
+        )  # fmt: skip
+        ckpt.mkdir(parents=True, exist_ok=True)
+        learner.save(ckpt / f"model.tmp{suffix}")
+        (ckpt / f"model.tmp{suffix}").replace(ckpt / f"model{suffix}")
+        atomic_write_json(ckpt / "progress.json", state)  # last: a checkpoint that has it is complete
+        write_curve(folder / "curve.csv", state["curve"])
+        bar.set_postfix(success=f"{point['eval_success']:.2f}", ret=f"{point['eval_return']:.2f}")
+        bar.update(chunk)
+    bar.close()
+    learner.save(folder / f"model{suffix}")
+    summary = {
+        "phase": phase,
+        "dataset": dataset.id,
+        "gradient_steps": state["gradient_steps"],
+        "train_wall_time_s": state.get("wall_time_s", 0.0),
+        "curve": state["curve"],
+    }
+    atomic_write_json(done_file, summary)
+    shutil.rmtree(ckpt, ignore_errors=True)
+    env.close()
+    return act, summary
+
+
+def run_seed(
+    algo: str, task: str, tier: str, seed: int, budget: str, run_dir: Path, progress: bool = True
+) -> dict[str, Any]:
+    """Train both sub-policies of one seed, chain them, evaluate under the protocol (or reuse a finished run)."""
+    from hrc_bench import cobot_datasets
+    from hrc_bench.cards import load_card
+    from hrc_bench.io import atomic_write_json
+    from hrc_bench.protocol import _git_commit, evaluate
+    from hrc_bench.runs import load_hyperparams
+
+    done_file = run_dir / "eval.json"
+    if done_file.exists():
+        return json.loads(done_file.read_text())
+    card = load_card(task)
+    hp = load_hyperparams("cql_sac", task)
+    values = card.budget(budget).values
+    datasets = {phase: cobot_datasets.load(task, tier, phase) for phase in SUB_TASKS}
+    config = {
+        "algo": algo,
+        "task": task,
+        "dataset": tier,
+        "seed": seed,
+        "budget": budget,
+        "budget_values": values,
+        "hyperparameters": hp["bc"] if algo == "bc" else {k: v for k, v in hp.items() if k != "bc"},
+        "cql": algo == "cql_sac",
+        "datasets": {phase: {"id": d.id, "card": cobot_datasets.card_of(d)} for phase, d in datasets.items()},
+        "command": " ".join([Path(sys.executable).name, *sys.argv]),
+        "commit": _git_commit(),
+    }
+    atomic_write_json(run_dir / "config.json", config)
+    policies, phases = {}, {}
+    for phase in SUB_TASKS:
+        policies[phase], phases[phase] = train_phase(
+            algo, task, hp, values, tier, phase, seed, run_dir / phase, progress
+        )
+    chained = ChainedPolicy(policies["pick"], policies["place"])
+    records = evaluate(chained, card, policy_id=algo, train_seed=seed, progress=progress)
+    summary = {
+        "records": records,
+        "phases": phases,
+        "train_wall_time_s": round(sum(p["train_wall_time_s"] for p in phases.values()), 3),
+    }
+    atomic_write_json(done_file, summary)
+    return summary
+
+
+def run(
+    algo: str,
+    task: str,
+    tier: str,
+    seeds: list[int],
+    budget: str,
+    out: Path,
+    progress: bool = True,
+    publish: bool = False,
+) -> Path:
+    """Train and evaluate ``algo`` on every seed; write and return the results file."""
+    import torch
+    from tqdm.auto import tqdm
+
+    from hrc_bench import cobot_datasets
+    from hrc_bench.cards import load_card, slug
+    from hrc_bench.io import atomic_write_json
+    from hrc_bench.protocol import results_file
+    from hrc_bench.runs import load_hyperparams
+
+    torch.set_num_threads(1)  # small networks: one thread is fastest, and the budget is set for one core
+    card = load_card(task)
+    card.budget(budget)
+    hp = load_hyperparams("cql_sac", task)
+    for phase in SUB_TASKS:
+        cobot_datasets.load(task, tier, phase)  # fail before any work on a missing or stale dataset
+    base = out / algo / slug(task) / tier / budget
+    start = time.perf_counter()
+    per_seed = {}
+    for seed in tqdm(seeds, desc=f"{algo} {task} [{tier}, {budget}]", unit="seed", disable=not progress):
+        per_seed[seed] = run_seed(algo, task, tier, seed, budget, base / f"seed{seed}", progress)
+    records = [r for s in seeds for r in per_seed[s]["records"]]
+    results = results_file(
+        records,
+        method=f"{METHODS[algo]} ({tier} data)",
+        task=task,
+        budget=budget,
+        train_seeds=seeds,
+        hyperparameters={
+            **(hp["bc"] if algo == "bc" else {k: v for k, v in hp.items() if k != "bc"}),
+            "cql": algo == "cql_sac",
+            "dataset": tier,
+            "budget": card.budget(budget).values,
+        },
+        wall_time_s=sum(per_seed[s]["train_wall_time_s"] for s in seeds),
+        training={
+            "gradient_steps": {p: per_seed[seeds[0]]["phases"][p]["gradient_steps"] for p in SUB_TASKS},
+            "curves": {str(s): {p: per_seed[s]["phases"][p]["curve"] for p in SUB_TASKS} for s in seeds},
+            "chaining": "pick policy until observation 13-15 (desired object position) equals 10-12 (target)",
+            "elapsed_s": round(time.perf_counter() - start, 3),
+        },
+    )
+    name = f"{algo}_{tier}_{slug(task)}_{budget}.json"
+    path = atomic_write_json(out / "submissions" / name, results)
+    if publish:
+        atomic_write_json(Path("leaderboards") / "submissions" / name, results)
+    tsr = {
+        phase: float(np.mean([r["success"] for r in records if r[card.condition] == phase]))
+        for phase in card.conditions or ()
+    }
+    print(
+        f"{algo} on {task} [{tier} data, {budget}], seeds {seeds}: TSR "
+        + ", ".join(f"{p} {v:.3f}" for p, v in tsr.items())
+        + f" over {len(records)} episodes; training {results['meta']['wall_time_s']:.0f} s"
+    )
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", default="HRC/CobotPickPlace-v0", help="task id")
+    parser.add_argument("--dataset", default="mixed", help="dataset tier: expert, noisy or mixed")
+    parser.add_argument(
+        "--algo", default="cql_sac", choices=list(METHODS), help="sac: no CQL penalty; bc: cloning"
+    )
+    parser.add_argument("--seeds", default="0-4", help="train seeds, e.g. 0-4 or 0,2")
+    add_run_arguments(parser)
+    args = parser.parse_args(argv)
+
+    from hrc_bench.cards import CardError
+    from hrc_bench.datasets import DatasetMissingError
+
+    try:
+        seeds = parse_seeds(args.seeds)
+        if not args.task.startswith("HRC/CobotPickPlace"):
+            raise UsageError(f"--task {args.task}: this baseline is for HRC/CobotPickPlace-v0")
+        path = run(
+            args.algo,
+            args.task,
+            args.dataset,
+            seeds,
+            args.budget,
+            Path(args.out),
+            not args.no_progress,
+            args.publish,
+        )
+    except (UsageError, CardError, DatasetMissingError, ValueError) as e:
+        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

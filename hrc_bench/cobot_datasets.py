@@ -1,0 +1,358 @@
+"""CobotPickPlace's offline datasets (Minari): expert, noisy and mixed tiers of the pick and place sub-tasks.
+
+``hrc-bench datasets build --task HRC/CobotPickPlace-v0`` writes, under Minari's datasets root
+(``MINARI_DATASETS_PATH``, default ``~/.minari/datasets``), one dataset per sub-task and tier,
+``hrc-bench/cobot-pick-place/<phase>-<tier>-v0``, since the study trains pick and place
+separately (a chained policy is two policies):
+
+- ``expert``: the scripted controller (:class:`~hrc_bench.policies.ScriptedPickPlace`);
+- ``noisy``: the same with Gaussian action noise (the card's ``noise_std``, clipped to [-1, 1]);
+- ``mixed``: expert, noisy and failed episodes in turn; a failed episode is drawn with the
+  card's ``failed_noise_std`` and kept only if it fails (new seeds are drawn until one does).
+
+The card's ``[datasets]`` table sets the sizes, noise and seeds. Episode ``k`` is collected
+with the card's train person ``k mod len(train)`` (never a held-out test person), so the data
+has stop gestures in it; its reset seed is ``first_seed + 10,000 x (3 x phase + tier) + j``,
+``j`` counting the episodes drawn for that dataset (disjoint from every evaluation episode's
+seed, which are hashed 32-bit integers). A build is deterministic: two builds are identical.
+
+Each dataset carries a *dataset card* (episodes, steps, success share, mean/min/max return,
+per source) in its Minari metadata (``metadata["hrc_bench"]``), printed by the build, with the
+task id, the protocol revision and the build settings it was made with. :func:`load` refuses a
+dataset built for another env version or protocol revision, with a one-line error naming the
+rebuild command. Datasets are built in a temporary folder and moved into place, so a crash
+never leaves a half-written one. ``infos["is_success"]`` holds the env's success flag per step,
+and each episode's Minari metadata its ``source`` (expert, noisy, failed), ``human`` and ``success``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import tomllib
+import warnings
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hrc_bench.cards import TaskCard, load_card, slug
+from hrc_bench.datasets import DatasetMissingError, datasets_root
+from hrc_bench.policies import ScriptedPickPlace
+from hrc_bench.protocol import run_episode
+
+FORMAT = "hrc-bench/cobot-offline/1"
+PHASES = ("pick", "place")
+TIERS = ("expert", "noisy", "mixed")
+SOURCES = {"expert": ("expert",), "noisy": ("noisy",), "mixed": ("expert", "noisy", "failed")}
+"""Where each tier's episodes come from, in turn."""
+NOISE_STREAM = 0x4E4F4953  # the action noise: its own stream of the episode's reset seed
+SEED_BLOCK = 10_000
+MAX_FAILED_TRIES = 100
+
+
+@dataclass(frozen=True)
+class DatasetsConfig:
+    """The card's ``[datasets]`` table."""
+
+    phases: tuple[str, ...]
+    tiers: tuple[str, ...]
+    episodes: int
+    """Episodes per dataset."""
+    noise_std: float
+    """Std of the noisy tier's Gaussian action noise (action units, actions in [-1, 1])."""
+    failed_noise_std: float
+    """Std of the noise of the episodes drawn for the mixed tier's failed ones."""
+    first_seed: int
+    humans: tuple[str, ...]
+    """The card's train people, one per episode in turn."""
+
+
+def config(task_id: str) -> DatasetsConfig:
+    card = load_card(task_id)
+    table = tomllib.loads(Path(card.path).read_text(encoding="utf-8")).get("datasets")
+    if not isinstance(table, dict):
+        raise ValueError(f"{card.path} has no [datasets] table; {task_id} has no offline datasets")
+    return DatasetsConfig(
+        tuple(table["phases"]),
+        tuple(table["tiers"]),
+        int(table["episodes"]),
+        float(table["noise_std"]),
+        float(table["failed_noise_std"]),
+        int(table["first_seed"]),
+        card.humans_for(task_id)[0],
+    )
+
+
+def dataset_id(task_id: str, tier: str, phase: str) -> str:
+    """The Minari id of a sub-task's tier, e.g. ``hrc-bench/cobot-pick-place/pick-mixed-v0``."""
+    if tier not in TIERS:
+        raise ValueError(f"unknown dataset tier {tier!r}; known tiers: {', '.join(TIERS)}")
+    if phase not in PHASES:
+        raise ValueError(f"unknown sub-task {phase!r} for the datasets; known: {', '.join(PHASES)}")
+    return f"hrc-bench/{slug(task_id).replace('_', '-')}/{phase}-{tier}-v0"
+
+
+class NoisyController:
+    """The scripted controller plus Gaussian action noise of std ``std``, clipped to [-1, 1]."""
+
+    privileged = False
+
+    def __init__(self, std: float) -> None:
+        self.std = std
+        self.expert = ScriptedPickPlace()
+        self.rng = np.random.default_rng()
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng([seed, NOISE_STREAM])
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        action = self.expert(obs)
+        if self.std == 0:
+            return action
+        noise = self.std * self.rng.standard_normal(action.shape)
+        return np.clip(action + noise, -1.0, 1.0).astype(np.float32)
+
+
+def _record(
+    task_id: str, tier: str, phase: str, episodes: int | None = None
+) -> tuple[list[Any], list[dict[str, Any]]]:
+    """The episodes of one dataset as Minari buffers, and each one's source, person, seed and outcome."""
+    from minari.data_collector import EpisodeBuffer
+
+    cfg = config(task_id)
+    n = cfg.episodes if episodes is None else episodes
+    base = cfg.first_seed + SEED_BLOCK * (len(TIERS) * PHASES.index(phase) + TIERS.index(tier))
+    controllers = {
+        "expert": NoisyController(0.0),
+        "noisy": NoisyController(cfg.noise_std),
+        "failed": NoisyController(cfg.failed_noise_std),
+    }
+    envs: dict[str, gym.Env] = {}
+    buffers, about = [], []
+    drawn = 0
+    for k in range(n):
+        source = SOURCES[tier][k % len(SOURCES[tier])]
+        human = cfg.humans[k % len(cfg.humans)]
+        if human not in envs:
+            envs[human] = gym.make(task_id, phase=phase, human=human)
+        for _ in range(MAX_FAILED_TRIES):
+            seed = base + drawn
+            drawn += 1
+            ep = run_episode(envs[human], controllers[source], seed)
+            if source != "failed" or not ep.info["is_success"]:
+                break
+        else:
+            raise RuntimeError(
+                f"{MAX_FAILED_TRIES} episodes in a row succeeded with noise {cfg.failed_noise_std}; "
+                "raise failed_noise_std in the card's [datasets] table"
+            )
+        if drawn > SEED_BLOCK:
+            raise ValueError(
+                f"{dataset_id(task_id, tier, phase)} drew over {SEED_BLOCK} seeds; use fewer episodes"
+            )
+        success = bool(ep.info["is_success"])
+        buffers.append(
+            EpisodeBuffer(
+                id=k,
+                seed=seed,
+                options={"phase": phase},
+                observations=np.stack(ep.observations),
+                actions=np.stack(ep.actions).astype(np.float32),
+                rewards=ep.rewards,
+                terminations=ep.terminations,
+                truncations=ep.truncations,
+                infos={"is_success": np.array([False] * ep.length + [success])},
+            )
+        )
+        about.append({"source": source, "human": human, "seed": seed, "success": success, "return": ep.ret})
+    for env in envs.values():
+        env.close()
+    return buffers, about
+
+
+def _stats(rows: list[dict[str, Any]], steps: int) -> dict[str, Any]:
+    returns = np.array([r["return"] for r in rows], dtype=np.float64)
+    return {
+        "episodes": len(rows),
+        "steps": steps,
+        "success": round(float(np.mean([r["success"] for r in rows])), 6),
+        "return_mean": round(float(returns.mean()), 6),
+        "return_min": round(float(returns.min()), 6),
+        "return_max": round(float(returns.max()), 6),
+    }
+
+
+def dataset_card(
+    task_id: str, tier: str, phase: str, buffers: list[Any], about: list[dict[str, Any]], card: TaskCard
+) -> dict[str, Any]:
+    """What a dataset holds and how it was made (stored as ``metadata["hrc_bench"]``)."""
+    lengths = [len(b.rewards) for b in buffers]
+    by_source = {}
+    for source in SOURCES[tier]:
+        rows = [i for i, a in enumerate(about) if a["source"] == source]
+        by_source[source] = _stats([about[i] for i in rows], sum(lengths[i] for i in rows))
+    cfg = asdict(config(task_id))
+    return {
+        "format": FORMAT,
+        "task": task_id,
+        "protocol_revision": card.revision,
+        "phase": phase,
+        "tier": tier,
+        **_stats(about, sum(lengths)),
+        "sources": by_source,
+        "build": {**{k: v for k, v in cfg.items() if k not in ("phases", "tiers")}, "episodes": len(buffers)},
+        "seeds": [min(a["seed"] for a in about), max(a["seed"] for a in about)],
+    }
+
+
+def format_card(did: str, info: dict[str, Any]) -> str:
+    """The dataset card in two lines, as the build prints it."""
+    parts = ", ".join(
+        f"{s['episodes']} {name} (success {s['success']:.3f})" for name, s in info["sources"].items()
+    )
+    return (
+        f"{did}: {info['episodes']} episodes [{parts}], {info['steps']} steps; success {info['success']:.3f}; "
+        f"return mean {info['return_mean']:.2f}, min {info['return_min']:.2f}, max {info['return_max']:.2f}"
+    )
+
+
+def build(task_id: str, tier: str, phase: str, overwrite: bool = False, episodes: int | None = None) -> Path:
+    """Build one dataset (``episodes`` overrides the card's count, e.g. for tests); return its folder."""
+    import minari
+
+    did = dataset_id(task_id, tier, phase)
+    card = load_card(task_id)
+    root = datasets_root()
+    target = root / did
+    if target.exists() and not overwrite:
+        raise FileExistsError(f"dataset {did} already exists at {target}; pass --overwrite to rebuild it")
+    buffers, about = _record(task_id, tier, phase, episodes)
+    root.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
+    previous = os.environ.get("MINARI_DATASETS_PATH")
+    try:
+        os.environ["MINARI_DATASETS_PATH"] = str(staging)
+        env = gym.make(task_id, phase=phase)  # its spec (id, version, phase) is stored with the data
+        with warnings.catch_warnings():
+            # the datasets are made by the project, not a person: there is no author email to give
+            warnings.filterwarnings("ignore", message=r"`author_email` is set to None", category=UserWarning)
+            dataset = minari.create_dataset_from_buffers(
+                dataset_id=did,
+                buffer=buffers,
+                env=env,
+                eval_env=env,
+                algorithm_name=f"hrc_bench.cobot_datasets ({tier}: {', '.join(SOURCES[tier])})",
+                author="hrc-bench",
+                code_permalink="hrc_bench/cobot_datasets.py",
+                description=f"The {phase} sub-task of {task_id}, {tier} tier: episodes of {', '.join(SOURCES[tier])} "
+                "controllers with the card's train people.",
+                requirements=[],
+            )
+        dataset.storage.update_metadata(
+            {"hrc_bench": dataset_card(task_id, tier, phase, buffers, about, card)}
+        )
+        dataset.storage.update_episode_metadata(
+            [{"source": a["source"], "human": a["human"], "success": a["success"]} for a in about]
+        )
+        env.close()
+        if target.exists():
+            shutil.rmtree(target)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staging / did, target)
+    finally:
+        if previous is None:
+            os.environ.pop("MINARI_DATASETS_PATH", None)
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = previous
+        shutil.rmtree(staging, ignore_errors=True)
+    return target
+
+
+def card_of(dataset: Any) -> dict[str, Any]:
+    """The dataset card stored with a dataset (empty if it has none)."""
+    info = dataset.storage.metadata.get("hrc_bench")
+    return info if isinstance(info, dict) else {}
+
+
+def check_built_for(dataset: Any, task_id: str, phase: str) -> None:
+    """Raise ``ValueError`` unless ``dataset`` was built for this env version, sub-task and protocol revision."""
+    card = load_card(task_id)
+    info = card_of(dataset)
+    spec = dataset.env_spec
+    built_for = None if spec is None else spec.id
+    built_phase = None if spec is None else spec.kwargs.get("phase")
+    revision = info.get("protocol_revision")
+    if (built_for, built_phase, revision) != (task_id, phase, card.revision) or info.get("format") != FORMAT:
+        raise ValueError(
+            f"dataset {dataset.id} was built for {built_for} ({built_phase}, protocol revision {revision}), "
+            f"not {task_id} ({phase}, revision {card.revision}); rebuild it with "
+            f"`hrc-bench datasets build --task {task_id} --overwrite`"
+        )
+
+
+def load(task_id: str, tier: str, phase: str) -> Any:
+    """The Minari dataset of a sub-task's tier, checked against the env version and protocol revision.
+
+    A missing one raises :class:`DatasetMissingError`, one built for another env version or
+    protocol revision ``ValueError``; both name the command that builds it.
+    """
+    import minari
+
+    did = dataset_id(task_id, tier, phase)
+    if not (datasets_root() / did / "data").exists():
+        raise DatasetMissingError(
+            f"dataset {did} is not built under {datasets_root()}; build it with "
+            f"`hrc-bench datasets build --task {task_id}`"
+        )
+    dataset = minari.load_dataset(did)
+    check_built_for(dataset, task_id, phase)
+    return dataset
+
+
+def verify(task_id: str, tier: str, phase: str) -> int:
+    """Check a stored dataset equals a fresh deterministic build; return the number of episodes."""
+    dataset = load(task_id, tier, phase)
+    did = dataset_id(task_id, tier, phase)
+    if dataset.total_episodes != config(task_id).episodes:
+        raise ValueError(
+            f"dataset {did} has {dataset.total_episodes} episodes, the card's build {config(task_id).episodes}; "
+            f"rebuild it with `hrc-bench datasets build --task {task_id} --overwrite`"
+        )
+    fresh, _ = _record(task_id, tier, phase)
+    stored = list(dataset.iterate_episodes())
+    for ep, buf in zip(stored, fresh, strict=True):
+        same = (
+            np.array_equal(ep.observations, buf.observations)
+            and np.array_equal(ep.actions, buf.actions)
+            and np.array_equal(ep.rewards, np.asarray(buf.rewards))
+        )
+        if not same:
+            raise ValueError(
+                f"dataset {did} episode {ep.id} differs from a fresh build; "
+                f"rebuild it with `hrc-bench datasets build --task {task_id} --overwrite`"
+            )
+    return len(stored)
+
+
+def cli(action: str, task_id: str, which: str, overwrite: bool) -> None:
+    """``hrc-bench datasets build|verify --task HRC/CobotPickPlace-v0`` (``--tier``: a tier, both sub-tasks, or all)."""
+    cfg = config(task_id)
+    tiers = list(cfg.tiers) if which == "all" else [which]
+    for tier in tiers:
+        dataset_id(task_id, tier, cfg.phases[0])  # validates the tier before any work
+    for tier in tiers:
+        for phase in cfg.phases:
+            did = dataset_id(task_id, tier, phase)
+            if action == "verify":
+                print(f"{did}: {verify(task_id, tier, phase)} episodes, identical to a fresh build")
+                continue
+            try:
+                path = build(task_id, tier, phase, overwrite=overwrite)
+                print(f"built {did} at {path}")
+            except FileExistsError:
+                print(f"{did}: already built at {datasets_root() / did} (--overwrite rebuilds it)")
+            print("  " + format_card(did, card_of(load(task_id, tier, phase))))

@@ -1,0 +1,179 @@
+"""baselines/cql_sac.py at the smoke budget, as a user runs it: CQL-SAC, SAC offline and BC; resume; errors."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+import torch as th
+
+import hrc_bench  # noqa: F401
+from hrc_bench import cobot_datasets
+from hrc_bench.cards import load_card
+from hrc_bench.leaderboard import build_leaderboard, load_results
+from hrc_bench.runs import load_hyperparams
+
+ROOT = Path(__file__).resolve().parents[1]
+TASK = "HRC/CobotPickPlace-v0"
+
+
+def script() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("cql_sac_script", ROOT / "baselines" / "cql_sac.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def small_datasets(episodes: int = 12) -> None:
+    for phase in ("pick", "place"):
+        cobot_datasets.build(TASK, "mixed", phase, episodes=episodes)
+
+
+def run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "baselines/cql_sac.py", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+        check=False,
+    )
+
+
+def test_smoke_budget_for_every_method_writes_results_and_leaderboard_rows(tmp_path):
+    small_datasets()
+    card = load_card(TASK)
+    out = tmp_path / "runs"
+    names = {
+        "cql_sac": "CQL-SAC (mixed data)",
+        "sac": "SAC offline (mixed data)",
+        "bc": "Behaviour cloning (mixed data)",
+    }
+    for algo, method in names.items():
+        done = run("--algo", algo, "--dataset", "mixed", "--seeds", "0", "--out", str(out), "--no-progress")
+        assert done.returncode == 0, done.stderr
+        assert "TSR pick" in done.stdout
+        results = load_results(
+            out / "submissions" / f"{algo}_mixed_cobot_pick_place_smoke.json"
+        )  # validates it
+        assert results.meta["method"] == method and results.meta["budget"] == "smoke"
+        per_condition = len(card.eval_seeds) * len(card.test_humans) * card.episodes_per_product
+        assert len(results.records) == 3 * per_condition
+        assert {r["phase"] for r in results.records} == {"pick", "place", "pick_and_place"}
+        assert {r["human"] for r in results.records} == set(card.test_humans)
+        curves = (results.training or {})["curves"]["0"]
+        assert [row["gradient_steps"] for row in curves["pick"]] == [150, 300]  # an evaluation per epoch
+        assert {"eval_success", "eval_return"} <= set(curves["place"][0])
+        run_dir = out / algo / "cobot_pick_place" / "mixed" / "smoke" / "seed0"
+        header = (run_dir / "pick" / "curve.csv").read_text().splitlines()[0]
+        assert header.startswith("epoch,gradient_steps,eval_success,eval_return")
+        config = json.loads((run_dir / "config.json").read_text())
+        assert config["datasets"]["place"]["card"]["episodes"] == 12 and "commit" in config
+        assert not (run_dir / "pick" / "checkpoint").exists()  # removed once the phase is done
+
+    # Started again, the finished run is reused: same records, no training.
+    again = run("--algo", "sac", "--seeds", "0", "--out", str(out), "--no-progress")
+    assert again.returncode == 0, again.stderr
+    first = load_results(out / "submissions" / "sac_mixed_cobot_pick_place_smoke.json")
+    assert (
+        first.records == load_results(out / "submissions" / "sac_mixed_cobot_pick_place_smoke.json").records
+    )
+    paths = build_leaderboard(out / "submissions", tmp_path / "leaderboards")
+    table = next(p for p in paths if p.suffix == ".md").read_text()
+    assert all(method in table for method in names.values())
+
+
+@pytest.mark.parametrize("algo", ["sac", "bc"])
+def test_a_killed_phase_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path, monkeypatch, algo):
+    small_datasets(6)
+    module = script()
+    hp = load_hyperparams("cql_sac", TASK)
+    budget = {"pick_gradient_steps": 60, "epoch_steps": 20, "eval_episodes": 1}
+    _, straight = module.train_phase(
+        algo, TASK, hp, budget, "mixed", "pick", 3, tmp_path / "a", progress=False
+    )
+
+    real = module.curve_point
+    calls = []
+
+    def killed_in_epoch_two(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # after epoch 1's checkpoint, before epoch 2's
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(module, "curve_point", killed_in_epoch_two)
+    with pytest.raises(KeyboardInterrupt):
+        module.train_phase(algo, TASK, hp, budget, "mixed", "pick", 3, tmp_path / "b", progress=False)
+    progress = json.loads((tmp_path / "b" / "checkpoint" / "progress.json").read_text())
+    assert progress["gradient_steps"] == 20
+    monkeypatch.setattr(module, "curve_point", real)
+    _, resumed = module.train_phase(
+        algo, TASK, hp, budget, "mixed", "pick", 3, tmp_path / "b", progress=False
+    )
+
+    def strip(curve):
+        return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in curve]
+
+    assert strip(resumed["curve"]) == strip(straight["curve"]) and len(resumed["curve"]) == 3
+    if algo == "bc":
+        a = th.load(tmp_path / "a" / "model.pt", weights_only=True)
+        b = th.load(tmp_path / "b" / "model.pt", weights_only=True)
+        pairs = zip(a["state_dict"].values(), b["state_dict"].values(), strict=True)
+    else:
+        from hrc_bench.algos.cql_sac import CQLSAC
+
+        a_model = CQLSAC.load(tmp_path / "a" / "model.zip", device="cpu")
+        b_model = CQLSAC.load(tmp_path / "b" / "model.zip", device="cpu")
+        pairs = zip(a_model.policy.state_dict().values(), b_model.policy.state_dict().values(), strict=True)
+    assert all(th.equal(x, y) for x, y in pairs)
+
+
+def test_chaining_switches_to_the_place_policy_once_the_block_is_picked():
+    import gymnasium as gym
+
+    from hrc_bench.policies import ScriptedPickPlace
+
+    module = script()
+    expert = ScriptedPickPlace()
+    used: list[str] = []
+
+    def sub_policy(name: str):
+        def act(obs):
+            used.append(name)
+            return expert(obs)
+
+        return act
+
+    chained = module.ChainedPolicy(sub_policy("pick"), sub_policy("place"))
+    env = gym.make(TASK, phase="pick_and_place")
+    obs, _ = env.reset(seed=5)
+    picked_at = None
+    for t in range(40):
+        obs, _, terminated, truncated, info = env.step(chained(obs))
+        if info["picked"] and picked_at is None:
+            picked_at = t
+        if terminated or truncated:
+            break
+    assert info["is_success"] and picked_at is not None
+    assert used == ["pick"] * (picked_at + 1) + ["place"] * (len(used) - picked_at - 1)
+    assert module.placing(gym.make(TASK, phase="place").reset(seed=0)[0])
+    assert not module.placing(gym.make(TASK, phase="pick").reset(seed=0)[0])
+
+
+def test_bad_input_is_one_line(capsys):
+    module = script()
+    assert module.main(["--dataset", "great", "--seeds", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown dataset tier 'great'" in err
+    assert module.main(["--dataset", "mixed", "--seeds", "0"]) == 2  # not built in this test's folder
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"build it with `hrc-bench datasets build --task {TASK}`" in err
+    assert module.main(["--task", "HRC/LetterAssembly-v0"]) == 2
+    assert "this baseline is for HRC/CobotPickPlace-v0" in capsys.readouterr().err
