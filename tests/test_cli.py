@@ -129,3 +129,21 @@ def test_score_rejects_malformed_results(tmp_path, capsys, content, message):
         capsys, "leaderboard", "build", "--submissions", str(tmp_path / "subs"), "--out", str(tmp_path / "lb")
     )
     assert code == 2 and message in err
+
+
+def test_dtw_score_of_an_operator_against_the_guidance(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["dtw-score", "--help"])
+    assert e.value.code == 0 and "usage: hrc-bench dtw-score" in capsys.readouterr().out
+    code, out, _ = run(
+        capsys, "dtw-score", "--task", "HRC/TeleopAssist-v0", "--human", "shaky-novice", "--seed", "3"
+    )
+    assert code == 0 and "operator shaky-novice (control=human) against builtin:expert" in out
+    score = float(out.split("score ")[1].split(" / 100")[0])
+    assert 0.0 <= score <= 100.0
+    again = run(capsys, "dtw-score", "--human", "shaky-novice", "--seed", "3")[1]
+    assert again == out  # one seed, one episode: the same score
+    code, _, err = run(capsys, "dtw-score", "--task", TASK, "--human", "oracle", "--seed", "0")
+    assert code == 2 and "no teleop partner" in err and err.count("\n") == 1
+    code, _, err = run(capsys, "dtw-score", "--human", "sleepy", "--seed", "0")
+    assert code == 2 and "unknown human profile 'sleepy'" in err and err.count("\n") == 1

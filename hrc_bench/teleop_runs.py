@@ -1,0 +1,569 @@
+"""TeleopAssist's reference runs: TQC + HER trained alone, evaluated in every control mode.
+
+The TQC study trains its agent alone (goal-conditioned, sparse reward, hindsight experience
+replay), then puts it beside novices: the agent's and the operator's commands fused by the
+Kalman filter. A run here does the same for one teleop task (``reach`` or ``pick_and_place``):
+
+- **train** sb3-contrib's TQC with SB3's ``HerReplayBuffer`` under ``control="agent"`` for the
+  card's budget of environment steps (hyperparameters in ``baselines/hyperparams/tqc_her.toml``);
+- **evaluate** under the card's protocol (eval seeds x held-out test partners x episodes, the
+  same reset seeds in every mode: common random numbers) in ``human_agent`` (the policy is the
+  agent in the fusion) and ``agent`` (the policy alone); and, once per budget, the references
+  that need no training: ``human_human`` (two partners of the profile), ``human`` (the partner
+  alone) and ``random`` (the uniform random policy as the agent in ``human_agent``, the card's
+  normalization 0).
+
+Why not :func:`hrc_bench.protocol.evaluate`: it makes each env as ``gym.make(env_id, human=...)``
+and keeps only the last step's ``info``, while the modes are env kwargs (the env takes no reset
+options, so they cannot be the card's condition) and the study's agent weight is a mean over
+the episode. :func:`evaluate_mode` runs the protocol's own episode plan
+(:func:`hrc_bench.protocol.episodes`) and writes records of the same shape, with ``control``
+and these metrics per episode: ``success``, ``operation_time`` (s), ``agent_weight`` (the mean
+over the episode's steps), ``dtw_score`` (the operator's commands against the expert guidance
+from the same reset seed, :func:`hrc_bench.dtw.training_score`; ``None`` without an operator)
+and ``operator_effort`` (m of operator commands).
+
+A run writes under ``OUT/tqc_her/<task>/<budget>/``: ``seed<k>/config.json`` (resolved
+hyperparameters, budget, the exact command, the commit), ``seed<k>/checkpoint/`` (model, HER
+replay buffer and progress every ``checkpoint_steps``; a killed run started again with the same
+command resumes there, reseeded from the step reached), ``seed<k>/curve.csv`` (one row per
+checkpoint), ``seed<k>/model.zip``, ``seed<k>/eval.json`` (a finished seed: reused), and
+``references/<mode>.json``; the results files go to ``OUT/submissions/``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import shutil
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hrc_bench.cards import CardError, TaskCard, load_card, slug
+from hrc_bench.dtw import training_score
+from hrc_bench.io import atomic_write_json, atomic_write_text
+from hrc_bench.protocol import _git_commit, episodes, eval_humans, results_file, sb3_policy
+from hrc_bench.runs import load_hyperparams, save_checkpoint
+
+ALGO = "tqc_her"
+TELEOP_TASKS = ("reach", "pick_and_place")
+"""The teleop tasks (``--mode`` of baselines/tqc_her.py; the env's ``task`` kwarg)."""
+METHODS = {
+    "human_agent": "TQC + HER with the operator (human-agent, Kalman fusion)",
+    "agent": "TQC + HER alone (agent)",
+    "human_human": "Two operators (human-human, Kalman fusion)",
+    "human": "Operator alone (human)",
+    "random": "Random agent with the operator (human-agent)",
+}
+"""Results-file method per evaluation mode."""
+FILES = {
+    "human_agent": "tqc_her",
+    "agent": "tqc_her_agent",
+    "human_human": "human_human",
+    "human": "human",
+    "random": "random",
+}
+"""Results-file stem per evaluation mode: ``OUT/submissions/<stem>_<task>_<budget>.json``."""
+REFERENCES = ("human_human", "human", "random")
+"""Modes that do not depend on the trained policy: evaluated once per budget."""
+START = (0.0, 0.0, 0.20)  # the env's start of every command (task frame, m)
+
+
+class _Zero:
+    """The action of a mode without an agent (``human``, ``human_human``): ignored by the env."""
+
+    def __call__(self, obs: Any) -> Any:
+        return np.zeros(4, dtype=np.float32)
+
+
+# -- tasks, budgets, seeds -----------------------------------------------------------------------
+def env_id_for(task: str, teleop_task: str | None) -> tuple[TaskCard, str, str]:
+    """(card, env id, teleop task) of ``--task`` and ``--mode``: pick_and_place is the variant id."""
+    card = load_card(task)
+    ids = {card.id: card.kwargs.get("task", "reach")}
+    ids.update({v.id: v.kwargs.get("task", ids[card.id]) for v in card.variants})
+    if task not in ids or card.human_kind != "teleop_partner":
+        raise CardError(f"{task!r} is not a TeleopAssist task; TQC + HER runs on {', '.join(ids)}")
+    if teleop_task is None:
+        return card, task, ids[task]
+    if teleop_task not in TELEOP_TASKS:
+        raise ValueError(f"--mode must be one of {', '.join(TELEOP_TASKS)}, got {teleop_task!r}")
+    if task != card.id and ids[task] != teleop_task:
+        raise ValueError(f"{task} is the {ids[task]} task; --mode {teleop_task} is {card.id}'s")
+    return card, next(i for i, t in ids.items() if t == teleop_task), teleop_task
+
+
+def resolve_budget(
+    card: TaskCard, budget: str, teleop_task: str, override: dict[str, int] | None = None
+) -> dict[str, int]:
+    """``steps``, ``checkpoint_steps`` and ``episodes_per_condition`` of one tier for one teleop task."""
+    tier = card.budget(budget)
+    values = {
+        "steps": tier[f"{teleop_task}_steps"],
+        "checkpoint_steps": tier["checkpoint_steps"],
+        "episodes_per_condition": tier.values.get("episodes_per_condition", card.episodes_per_product),
+    }
+    values.update(override or {})
+    if values["steps"] < 1 or values["checkpoint_steps"] < 1 or values["episodes_per_condition"] < 1:
+        raise ValueError(f"budget {budget!r} of {card.id}: every value must be >= 1, got {values}")
+    return values
+
+
+def run_seed(seed: int, steps: int = 0) -> int:
+    """The random seed of a run's training from ``steps`` on (a resumed run is reseeded there)."""
+    return int(np.random.SeedSequence([seed, steps]).generate_state(1)[0] % (2**31))
+
+
+# -- training ------------------------------------------------------------------------------------
+def _train_env(env_id: str, hp: dict[str, Any]) -> gym.Env:
+    return gym.make(
+        env_id,
+        control="agent",
+        reward_type=hp["reward_type"],
+        terminate_on_success=hp["terminate_on_success"],
+    )
+
+
+def make_model(hp: dict[str, Any], env: gym.Env, steps: int, seed: int) -> Any:
+    """TQC with a HER replay buffer; the buffer holds the whole budget (it is never overwritten)."""
+    from sb3_contrib import TQC
+    from stable_baselines3 import HerReplayBuffer
+
+    return TQC(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={
+            "goal_selection_strategy": hp["goal_selection_strategy"],
+            "n_sampled_goal": hp["n_sampled_goal"],
+        },
+        buffer_size=min(int(hp["buffer_size"]), steps),
+        learning_rate=hp["learning_rate"],
+        learning_starts=hp["learning_starts"],
+        batch_size=hp["batch_size"],
+        tau=hp["tau"],
+        gamma=hp["gamma"],
+        train_freq=hp["train_freq"],
+        gradient_steps=hp["gradient_steps"],
+        ent_coef=hp["ent_coef"],
+        top_quantiles_to_drop_per_net=hp["top_quantiles_to_drop_per_net"],
+        policy_kwargs={
+            "net_arch": list(hp["net_arch"]),
+            "n_critics": hp["n_critics"],
+            "n_quantiles": hp["n_quantiles"],
+        },
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+
+
+def _capture() -> Any:
+    """An SB3 logger output that keeps the last values of ``train/`` and ``rollout/``."""
+    from stable_baselines3.common.logger import KVWriter
+
+    class Capture(KVWriter):
+        def __init__(self) -> None:
+            self.values: dict[str, float] = {}
+
+        def write(self, key_values: dict[str, Any], key_excluded: dict[str, Any], step: int = 0) -> None:
+            for k, v in key_values.items():
+                if k.startswith(("train/", "rollout/")) and isinstance(v, int | float | np.floating):
+                    self.values[k] = float(v)
+
+    return Capture()
+
+
+def _callbacks(bar: Any, extra: Any) -> Any:
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+    class Progress(BaseCallback):
+        def _on_step(self) -> bool:
+            bar.update(1)
+            return True
+
+    return CallbackList([Progress(), *([] if extra is None else [extra])])
+
+
+def _write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
+    keys: list[str] = []
+    for row in rows:
+        keys += [k for k in row if k not in keys]
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=keys, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, out.getvalue())
+
+
+def train(
+    card: TaskCard,
+    env_id: str,
+    seed: int,
+    values: dict[str, int],
+    run_dir: Path,
+    progress: bool = True,
+    callback: Any = None,
+) -> tuple[Any, dict[str, Any]]:
+    """Train one seed to ``values["steps"]``, resuming from its checkpoint; (model, progress state).
+
+    ``callback``: an extra SB3 callback (tests stop a run with it, as a kill would).
+    """
+    import torch
+    from sb3_contrib import TQC
+    from stable_baselines3.common.logger import Logger
+    from tqdm.auto import tqdm
+
+    torch.set_num_threads(1)  # small networks: one thread is fastest, and runs can go side by side
+    hp = load_hyperparams(ALGO, env_id)
+    steps, every = values["steps"], values["checkpoint_steps"]
+    atomic_write_json(
+        run_dir / "config.json",
+        {
+            "algo": ALGO,
+            "task": env_id,
+            "seed": seed,
+            "budget_values": values,
+            "hyperparameters": hp,
+            "buffer_size": min(int(hp["buffer_size"]), steps),
+            "command": " ".join([Path(sys.executable).name, *sys.argv]),
+            "commit": _git_commit(),
+        },
+    )
+    env = _train_env(env_id, hp)
+    ckpt = run_dir / "checkpoint"
+    capture = _capture()
+    if (ckpt / "progress.json").exists():
+        import json
+
+        state = json.loads((ckpt / "progress.json").read_text())
+        model = TQC.load(ckpt / "model.zip", env=env, device="cpu")
+        with warnings.catch_warnings():
+            # HER ends the episode the checkpoint cut off (SB3 warns of it); the env is reset on resume.
+            warnings.filterwarnings("ignore", "The last trajectory in the replay buffer will be truncated")
+            model.load_replay_buffer(ckpt / "buffer.pkl")
+        model.set_random_seed(run_seed(seed, state["steps"]))
+        state["resumed_at"].append(state["steps"])
+    else:
+        model = make_model(hp, env, steps, run_seed(seed))
+        state = {"steps": 0, "wall_time_s": 0.0, "resumed_at": [], "curve": []}
+    model.set_logger(Logger(folder=None, output_formats=[capture]))
+    bar = tqdm(
+        total=steps,
+        initial=state["steps"],
+        desc=f"tqc_her {env_id} seed {seed}",
+        unit="step",
+        disable=not progress,
+        leave=False,
+    )
+    callbacks = _callbacks(bar, callback)
+    while state["steps"] < steps:
+        start = time.perf_counter()
+        chunk = min(every - state["steps"] % every, steps - state["steps"])
+        model.learn(chunk, reset_num_timesteps=False, callback=callbacks, progress_bar=False)
+        state["steps"] = int(model.num_timesteps)
+        state["wall_time_s"] += time.perf_counter() - start
+        row = {"steps": state["steps"], "wall_time_s": round(state["wall_time_s"], 3)}
+        state["curve"].append({**row, **{k: round(v, 6) for k, v in sorted(capture.values.items())}})
+        save_checkpoint(model, ckpt, state)
+        _write_curve(run_dir / "curve.csv", state["curve"])
+        bar.set_postfix(success=f"{capture.values.get('rollout/success_rate', 0.0):.2f}")
+    bar.close()
+    env.close()
+    return model, state
+
+
+def load_model(env_id: str, path: str | Path, policy: bool = True) -> Any:
+    """A trained TQC + HER model (SB3 needs an env to rebuild the HER buffer); ``policy``: as ``obs -> action``."""
+    import torch
+    from sb3_contrib import TQC
+
+    torch.set_num_threads(1)
+    model = TQC.load(path, env=gym.make(env_id, control="agent"), device="cpu")
+    return sb3_policy(model) if policy else model
+
+
+# -- evaluation ----------------------------------------------------------------------------------
+def _rollout(env: gym.Env, policy: Any, seed: int) -> tuple[float, int, dict[str, Any], dict[str, Any]]:
+    """One episode: return, length, last info, and per-step series (weights, operator, fused)."""
+    if hasattr(policy, "reset"):
+        policy.reset(seed)
+    obs, info = env.reset(seed=seed)
+    ret, length = 0.0, 0
+    weights: list[float] = []
+    operator: list[list[float]] = []
+    fused: list[list[float]] = [list(START)]
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        ret += float(reward)
+        length += 1
+        weights.append(float(info["agent_weight"]))
+        if info["operator_command"] is not None:
+            operator.append(info["operator_command"])
+        fused.append(info["fused_command"])
+        if terminated or truncated:
+            return ret, length, info, {"weights": weights, "operator": operator, "fused": fused}
+
+
+def guidance_trajectory(
+    env_id: str, seed: int, guidance: Any = None, env: gym.Env | None = None
+) -> np.ndarray:
+    """The agent's guidance from reset seed ``seed``: its commands alone (``control="agent"``), from the start.
+
+    ``guidance``: a policy ``obs -> action``; default the scripted expert guidance.
+    """
+    from hrc_bench.policies import ScriptedTeleopGuidance
+
+    own = env is None
+    env = gym.make(env_id, control="agent") if env is None else env
+    _, _, _, series = _rollout(env, ScriptedTeleopGuidance() if guidance is None else guidance, seed)
+    if own:
+        env.close()
+    return np.asarray(series["fused"], dtype=np.float64)
+
+
+def evaluate_mode(
+    policy: Any,
+    card: TaskCard,
+    env_id: str,
+    control: str,
+    *,
+    policy_id: str,
+    train_seed: int | None = None,
+    episodes_per_condition: int | None = None,
+    progress: bool = False,
+    guidance_cache: dict[int, np.ndarray] | None = None,
+) -> list[dict[str, Any]]:
+    """The protocol's episodes of ``policy`` under ``control``; one flat record per episode (see module)."""
+    from tqdm.auto import tqdm
+
+    plan_card = card
+    if episodes_per_condition is not None:
+        plan_card = dataclasses.replace(card, episodes_per_product=episodes_per_condition)
+    plan = list(episodes(plan_card, eval_humans(card, env_id)))
+    cache = {} if guidance_cache is None else guidance_cache
+    envs: dict[str, gym.Env] = {}
+    guide_env: gym.Env | None = None
+    records = []
+    for ep in tqdm(plan, desc=f"evaluate {policy_id} ({control})", disable=not progress, unit="ep"):
+        if ep.human not in envs:
+            envs[ep.human] = gym.make(env_id, control=control, human=ep.human)
+        ret, length, info, series = _rollout(envs[ep.human], policy, ep.reset_seed)
+        dtw = None
+        if series["operator"]:
+            if ep.reset_seed not in cache:
+                guide_env = guide_env or gym.make(env_id, control="agent")
+                cache[ep.reset_seed] = guidance_trajectory(env_id, ep.reset_seed, env=guide_env)
+            dtw = round(training_score([START, *series["operator"]], cache[ep.reset_seed]), 6)
+        records.append(
+            {
+                "task": env_id,
+                "task_version": card.version,
+                "protocol_revision": card.revision,
+                "policy": policy_id,
+                "train_seed": train_seed,
+                "eval_seed": ep.eval_seed,
+                "human": ep.human,
+                "episode": ep.episode,
+                card.condition: ep.product,
+                "control": control,
+                "return": ret,
+                "length": length,
+                "success": bool(info["is_success"]),
+                "operation_time": float(info["operation_time"]),
+                "agent_weight": round(float(np.mean(series["weights"])), 6),
+                "dtw_score": dtw,
+                "operator_effort": round(float(info["operator_effort"]), 6),
+            }
+        )
+    for env in [*envs.values(), *([] if guide_env is None else [guide_env])]:
+        env.close()
+    return records
+
+
+def dtw_score(
+    env_id: str, human: str, seed: int, control: str = "human", guidance: Any = None
+) -> dict[str, Any]:
+    """Score one operator episode against the guidance from the same reset seed (the study's training score).
+
+    ``control="human"`` is the study's training phase: the operator alone, the agent only showing
+    its guidance. Returns the score (0..100), the DTW distance (m) and both trajectories' lengths.
+    """
+    from hrc_bench.dtw import dtw_distance
+
+    if control not in ("human", "human_agent", "human_human"):
+        raise ValueError(
+            f"control must be human, human_agent or human_human (with an operator), got {control!r}"
+        )
+    env = gym.make(env_id, control=control, human=human)
+    agent: Any = _Zero()
+    if control == "human_agent":
+        from hrc_bench.policies import ScriptedTeleopGuidance
+
+        agent = ScriptedTeleopGuidance() if guidance is None else guidance
+    _, _, info, series = _rollout(env, agent, seed)
+    env.close()
+    operator = np.asarray([START, *series["operator"]])
+    guide = guidance_trajectory(env_id, seed, guidance)
+    return {
+        "score": training_score(operator, guide),
+        "distance_m": dtw_distance(operator, guide),
+        "operator_points": len(operator),
+        "guidance_points": len(guide),
+        "success": bool(info["is_success"]),
+        "operation_time": float(info["operation_time"]),
+    }
+
+
+# -- runs and results files -------------------------------------------------------------------
+def seed_run(
+    card: TaskCard,
+    env_id: str,
+    seed: int,
+    values: dict[str, int],
+    run_dir: Path,
+    progress: bool = True,
+    guidance_cache: dict[int, np.ndarray] | None = None,
+) -> dict[str, Any]:
+    """Train (or resume) one seed, evaluate it in human_agent and agent; a finished seed is reused."""
+    import json
+
+    done = run_dir / "eval.json"
+    if done.exists():
+        return dict(json.loads(done.read_text()))
+    if (run_dir / "model.zip").exists() and not (run_dir / "checkpoint").exists():
+        model = load_model(env_id, run_dir / "model.zip", policy=False)  # trained, killed in evaluation
+        state = json.loads((run_dir / "train.json").read_text())
+    else:
+        model, state = train(card, env_id, seed, values, run_dir, progress)
+        model.save(run_dir / "model.zip")
+        atomic_write_json(run_dir / "train.json", state)
+        shutil.rmtree(run_dir / "checkpoint", ignore_errors=True)
+    policy = sb3_policy(model)
+    n = values["episodes_per_condition"]
+    records = {
+        mode: evaluate_mode(
+            policy,
+            card,
+            env_id,
+            mode,
+            policy_id=ALGO,
+            train_seed=seed,
+            episodes_per_condition=n,
+            progress=progress,
+            guidance_cache=guidance_cache,
+        )
+        for mode in ("human_agent", "agent")
+    }
+    summary = {
+        "seed": seed,
+        "records": records,
+        "train_wall_time_s": round(state["wall_time_s"], 3),
+        "resumed_at": state["resumed_at"],
+        "curve": state["curve"],
+    }
+    atomic_write_json(done, summary)
+    return summary
+
+
+def reference_run(
+    card: TaskCard,
+    env_id: str,
+    mode: str,
+    values: dict[str, int],
+    folder: Path,
+    progress: bool = True,
+    guidance_cache: dict[int, np.ndarray] | None = None,
+) -> list[dict[str, Any]]:
+    """Records of a reference mode (human_human, human, random), evaluated once and reused."""
+    import json
+
+    from hrc_bench.policies import RandomPolicy
+
+    path = folder / f"{mode}.json"
+    if path.exists():
+        return list(json.loads(path.read_text()))
+    if mode == "random":
+        policy: Any = RandomPolicy(gym.make(env_id).action_space)
+        control, policy_id = "human_agent", "builtin:random"
+    else:
+        policy, control, policy_id = _Zero(), mode, mode
+    records = evaluate_mode(
+        policy,
+        card,
+        env_id,
+        control,
+        policy_id=policy_id,
+        episodes_per_condition=values["episodes_per_condition"],
+        progress=progress,
+        guidance_cache=guidance_cache,
+    )
+    atomic_write_json(path, records)
+    return records
+
+
+def _rate(records: list[dict[str, Any]], key: str) -> float:
+    return float(np.mean([r[key] for r in records]))
+
+
+def train_and_evaluate(
+    task: str,
+    teleop_task: str | None,
+    seeds: list[int],
+    budget: str = "smoke",
+    out: Path = Path("runs"),
+    progress: bool = True,
+    publish: bool = False,
+    override: dict[str, int] | None = None,
+) -> list[Path]:
+    """Every seed and every reference; write and return the results files (one per mode)."""
+    from tqdm.auto import tqdm
+
+    card, env_id, teleop_task = env_id_for(task, teleop_task)
+    hp = load_hyperparams(ALGO, env_id)  # fail before any work on a missing entry
+    values = resolve_budget(card, budget, teleop_task, override)
+    base = Path(out) / ALGO / slug(env_id) / budget
+    cache: dict[int, np.ndarray] = {}
+    summaries = [
+        seed_run(card, env_id, s, values, base / f"seed{s}", progress, cache)
+        for s in tqdm(seeds, desc=f"tqc_her {env_id} [{budget}]", unit="seed", disable=not progress)
+    ]
+    references = {
+        m: reference_run(card, env_id, m, values, base / "references", progress, cache) for m in REFERENCES
+    }
+    config = {**hp, "budget": values, "teleop_task": teleop_task}
+    runs = {str(s["seed"]): {k: v for k, v in s.items() if k != "records"} for s in summaries}
+    trained = {m: [r for s in summaries for r in s["records"][m]] for m in ("human_agent", "agent")}
+    wall = sum(s["train_wall_time_s"] for s in summaries)
+    paths = []
+    for mode in (*trained, *REFERENCES):
+        is_trained = mode in trained
+        records = trained[mode] if is_trained else references[mode]
+        results = results_file(
+            records,
+            method=METHODS[mode],
+            task=env_id,
+            budget=budget,
+            train_seeds=seeds if is_trained else [],
+            hyperparameters=config if is_trained else {"control": records[0]["control"]},
+            wall_time_s=wall if is_trained else None,
+            training={"runs": runs} if is_trained else {},
+        )
+        name = f"{FILES[mode]}_{slug(env_id)}_{budget}.json"
+        paths.append(atomic_write_json(Path(out) / "submissions" / name, results))
+        if publish:
+            atomic_write_json(Path("leaderboards") / "submissions" / name, results)
+        ok = [r["operation_time"] for r in records if r["success"]]
+        print(
+            f"{env_id} [{budget}] {mode:<11}: success {_rate(records, 'success'):.1%}, operation time of "
+            f"successes {np.mean(ok) if ok else float('nan'):.1f} s, agent weight "
+            f"{_rate(records, 'agent_weight'):.2f} ({len(records)} episodes)"
+        )
+    return paths

@@ -1,0 +1,121 @@
+"""TeleopAssist's TQC + HER baseline: the script at the smoke budget, its results files, resuming."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hrc_bench.leaderboard import build_leaderboard, load_results
+
+ROOT = Path(__file__).resolve().parents[1]
+TASK = "HRC/TeleopAssist-v0"
+STEMS = ("tqc_her", "tqc_her_agent", "human_human", "human", "random")
+CONTROLS = {
+    "tqc_her": "human_agent",
+    "tqc_her_agent": "agent",
+    "human_human": "human_human",
+    "human": "human",
+    "random": "human_agent",
+}
+
+
+def run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "baselines/tqc_her.py", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+        check=False,
+    )
+
+
+def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_path):
+    args = ("--task", TASK, "--mode", "reach", "--seeds", "0", "--budget", "smoke", "--out", str(tmp_path))
+    first = run(*args, "--no-progress")
+    assert first.returncode == 0, first.stderr
+    submissions = tmp_path / "submissions"
+    for stem in STEMS:
+        results = load_results(submissions / f"{stem}_teleop_assist_smoke.json")  # validates the schema
+        assert results.meta["budget"] == "smoke" and results.meta["task"] == TASK
+        assert len(results.records) == 12  # 3 eval seeds x 4 test partners x 1 episode (smoke)
+        assert {r["control"] for r in results.records} == {CONTROLS[stem]}
+        for r in results.records:
+            assert 0 < r["operation_time"] <= 13.0 and 0.0 <= r["agent_weight"] <= 1.0
+            assert (r["dtw_score"] is None) == (stem == "tqc_her_agent")
+            assert r["dtw_score"] is None or 0.0 <= r["dtw_score"] <= 100.0
+    agent = load_results(submissions / "tqc_her_agent_teleop_assist_smoke.json")
+    assert {r["agent_weight"] for r in agent.records} == {1.0} and agent.meta["train_seeds"] == [0]
+    human = load_results(submissions / "human_teleop_assist_smoke.json")
+    assert {r["agent_weight"] for r in human.records} == {0.0} and human.records[0]["train_seed"] is None
+    # The leaderboard accepts them under the card's protocol (eval seeds, held-out partners).
+    assert build_leaderboard(submissions, tmp_path / "leaderboard")
+    run_dir = tmp_path / "tqc_her" / "teleop_assist" / "smoke" / "seed0"
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["hyperparameters"]["n_sampled_goal"] == 4 and config["commit"]
+    assert (run_dir / "curve.csv").read_text().startswith("steps,wall_time_s")
+    assert not (run_dir / "checkpoint").exists()  # removed once the seed is trained
+
+    finished = (run_dir / "eval.json").stat().st_mtime_ns
+    second = run(*args, "--no-progress")
+    assert second.returncode == 0, second.stderr
+    assert (run_dir / "eval.json").stat().st_mtime_ns == finished  # reused, not retrained
+    assert second.stdout.splitlines()[:5] == first.stdout.splitlines()[:5]  # the same summaries
+
+
+def test_a_killed_run_continues_from_its_checkpoint(tmp_path):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from hrc_bench import teleop_runs
+
+    class Kill(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 1000:
+                raise KeyboardInterrupt  # as a Ctrl-C or a kill between checkpoints
+            return True
+
+    card, env_id, _ = teleop_runs.env_id_for(TASK, "reach")
+    values = {"steps": 1200, "checkpoint_steps": 400, "episodes_per_condition": 1}
+    run_dir = tmp_path / "seed0"
+    with pytest.raises(KeyboardInterrupt):
+        teleop_runs.train(card, env_id, 0, values, run_dir, progress=False, callback=Kill())
+    state = json.loads((run_dir / "checkpoint" / "progress.json").read_text())
+    assert state["steps"] == 800  # the last checkpoint before the kill
+
+    model, state = teleop_runs.train(card, env_id, 0, values, run_dir, progress=False)
+    assert state["resumed_at"] == [800] and model.num_timesteps == 1200
+    assert [row["steps"] for row in state["curve"]] == [400, 800, 1200]
+    assert model.replay_buffer.size() == 1200  # the HER buffer came back with the checkpoint
+    assert (run_dir / "curve.csv").read_text().count("\n") == 4
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path):
+    bad = run("--task", "HRC/LetterAssembly-v0", "--out", str(tmp_path))
+    assert bad.returncode == 2 and "not a TeleopAssist task" in bad.stderr and bad.stderr.count("\n") == 1
+    bad = run("--task", "HRC/TeleopAssistPickPlace-v0", "--mode", "reach", "--out", str(tmp_path))
+    assert bad.returncode == 2 and "is the pick_and_place task" in bad.stderr
+
+
+def test_tqc_her_learns_reach_alone(tmp_path):
+    """4,000 steps (3,000 of them with gradient steps) reach the ball from nearly every start.
+
+    33 s on this 2-core CPU (up to 100 s with other jobs on both cores). Two seeds of the same
+    settings reach 100% at 4,000 steps, one was at 54% at 3,000 (see tasks/teleop_assist.toml).
+    """
+    import gymnasium as gym
+    import numpy as np
+
+    from hrc_bench import teleop_runs
+    from hrc_bench.protocol import episode_seed, run_episode, sb3_policy
+
+    card, env_id, _ = teleop_runs.env_id_for(TASK, "reach")
+    values = {"steps": 4000, "checkpoint_steps": 4000, "episodes_per_condition": 1}
+    model, _ = teleop_runs.train(card, env_id, 0, values, tmp_path, progress=False)
+    env = gym.make(env_id, control="agent")
+    policy = sb3_policy(model)
+    success = [run_episode(env, policy, episode_seed(1000, i)).info["is_success"] for i in range(30)]
+    assert np.mean(success) >= 0.9
