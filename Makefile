@@ -12,6 +12,8 @@ SMOKE_SEEDS ?= 0-2     # `make smoke` trains three, to stay within a few minutes
 TASK   := HRC/LetterAssembly-v0
 WAREHOUSE := HRC/WarehouseCollect-v0
 STATION := HRC/StationAssistSmall-v0
+COBOT  := HRC/CobotPickPlace-v0
+TELEOP := HRC/TeleopAssist-v0
 export MINARI_DATASETS_PATH ?= $(CURDIR)/runs/minari
 
 .PHONY: setup smoke full test lint docs-figure clean
@@ -37,6 +39,9 @@ smoke: setup
 	$(BIN)/hrc-bench datasets build --task $(STATION)
 	$(BIN)/python baselines/cnn.py --task $(STATION) --train D1 --val D3 --test D4 --budget smoke --seeds 0 --out runs/smoke
 	$(BIN)/python baselines/cnn.py --task $(STATION) --reference hold random oracle --out runs/smoke
+	$(BIN)/hrc-bench datasets build --task $(COBOT)
+	$(BIN)/python baselines/cql_sac.py --task $(COBOT) --dataset mixed --seeds 0 --budget smoke --out runs/smoke
+	$(BIN)/python baselines/tqc_her.py --task $(TELEOP) --mode reach --seeds 0 --budget smoke --out runs/smoke
 	$(BIN)/hrc-bench leaderboard build --submissions runs/smoke/submissions --out runs/smoke/leaderboard --print
 
 full: setup
@@ -51,6 +56,12 @@ full: setup
 	$(BIN)/python baselines/cnn.py --task $(STATION) --reference hold random oracle --out runs/full --publish
 	$(BIN)/python baselines/cnn.py --task $(STATION) --train D1 --val D3 --test D4 --budget full --out runs/full --publish
 	$(BIN)/python baselines/cnn.py --task $(STATION) --train D1 D2 --val D3 --test D4 --budget full --out runs/full --publish
+	$(BIN)/hrc-bench datasets build --task $(COBOT)
+	$(BIN)/python baselines/cql_sac.py --task $(COBOT) --dataset mixed --seeds $(SEEDS) --budget full --out runs/full --publish
+	$(BIN)/python baselines/cql_sac.py --algo sac --task $(COBOT) --dataset mixed --seeds $(SEEDS) --budget full --out runs/full --publish
+	$(BIN)/python baselines/cql_sac.py --algo bc --task $(COBOT) --dataset mixed --seeds $(SEEDS) --budget full --out runs/full --publish
+	$(BIN)/python baselines/anchors.py --task $(COBOT) --out runs/full --publish
+	$(BIN)/python baselines/tqc_her.py --task $(TELEOP) --mode reach --seeds $(SEEDS) --budget full --out runs/full --publish
 	$(BIN)/hrc-bench leaderboard build --print
 	$(BIN)/python baselines/plot_letter_assembly.py --runs runs/full --out docs/letter_assembly_training.png
 	$(BIN)/python baselines/plot_warehouse_collect.py --runs runs/full --out docs/warehouse_collect_training.png
