@@ -46,7 +46,7 @@ STARTS: tuple[tuple[float, float, float], ...] = (
 
 SUBSTEPS = 20
 """Physics steps per action: 20 x 0.02 s = the study's 400 ms action."""
-WHEEL_SPEED = 3.4
+WHEEL_SPEED = 5.1
 """Wheel speed (rad/s) of action 1; 0.03 m wheels, so about 0.1 m/s of travel.
 
 Calibrated to the study's pace: at this speed the scripted controller, which knows where the

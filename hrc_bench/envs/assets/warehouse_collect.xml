@@ -104,8 +104,8 @@
 
   <actuator>
     <!-- Wheel speed commands in rad/s; the env maps an action in [0, 1] onto this range. -->
-    <velocity name="left" joint="wheel_left" kv="0.01" ctrlrange="-3.4 3.4" forcerange="-0.06 0.06"/>
-    <velocity name="right" joint="wheel_right" kv="0.01" ctrlrange="-3.4 3.4" forcerange="-0.06 0.06"/>
+    <velocity name="left" joint="wheel_left" kv="0.01" ctrlrange="-5.1 5.1" forcerange="-0.06 0.06"/>
+    <velocity name="right" joint="wheel_right" kv="0.01" ctrlrange="-5.1 5.1" forcerange="-0.06 0.06"/>
     <!-- The pan-tilt servos hold their set points (ctrl stays 0: pan ahead, tilt at the study's setting). -->
     <position name="pan" joint="pan" kp="0.5" kv="0.02" ctrlrange="-2.8 2.8" forcerange="-0.3 0.3"/>
     <position name="tilt" joint="tilt" kp="0.5" kv="0.02" ctrlrange="-0.5 1.4" forcerange="-0.3 0.3"/>
