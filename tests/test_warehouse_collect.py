@@ -251,8 +251,8 @@ def test_scripted_collector_and_random_policy_anchor_the_task():
         ep = run_episode(env, scripted, seed=start, options={"start": start})
         assert ep.info["total_success"] == 7
         lengths.append(ep.length)
-    # The wheel speed is calibrated on this (WHEEL_SPEED's docstring): 132 of 200 steps.
-    assert 125 <= np.mean(lengths) <= 140
+    # The wheel speed is calibrated with this (WHEEL_SPEED's docstring): 93 of 200 steps.
+    assert 88 <= np.mean(lengths) <= 98
     boxes = [
         run_episode(env, random, seed=s, options={"start": s % 7}).info["total_success"] for s in range(5)
     ]

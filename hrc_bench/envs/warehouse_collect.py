@@ -47,11 +47,14 @@ STARTS: tuple[tuple[float, float, float], ...] = (
 SUBSTEPS = 20
 """Physics steps per action: 20 x 0.02 s = the study's 400 ms action."""
 WHEEL_SPEED = 5.1
-"""Wheel speed (rad/s) of action 1; 0.03 m wheels, so about 0.1 m/s of travel.
+"""Wheel speed (rad/s) of action 1; 0.03 m wheels, so about 0.15 m/s of travel.
 
-Calibrated to the study's pace: at this speed the scripted controller, which knows where the
-boxes are, needs 132 of the 200 steps for all 7 boxes (the study's TD3 averaged 180 steps). At
-8.5 rad/s it needed 65 and TD3 72, too easy a task to leave the human helper anything to fix."""
+Calibrated to the study's difficulty. The scripted controller, which knows where the boxes
+are, needs 93 of the 200 steps at this speed. Measured at the full budget (10 runs each):
+- 8.5 rad/s: TD3 collected all 7 boxes in 72 steps, too easy a task for the human helper to
+  fix anything;
+- 3.4 rad/s (132 scripted steps): TD3 averaged 5.7 boxes;
+- 5.1 rad/s: TD3 averaged 6.6 boxes. The study's TD3: 6.7 boxes in 180 steps."""
 IR_RANGE = 0.2
 """Infrared sensors see up to 0.2 m; the reading is 1 - distance / 0.2, and 0 when nothing is near."""
 _IR_SCALE = 1.0 / IR_RANGE
@@ -111,8 +114,8 @@ class WarehouseCollectEnv(gym.Env):
 
     ## Action space
     ``Box(0, 1, (2,), float32)``: the speeds of the left and right wheels, held for 400 ms (one
-    step). 0 is full speed backwards, 0.5 stopped, 1 full speed forwards (3.4 rad/s, about
-    0.1 m/s; the study's -3..3). Finite values outside [0, 1] are clipped; NaN, infinite or
+    step). 0 is full speed backwards, 0.5 stopped, 1 full speed forwards (5.1 rad/s, about
+    0.15 m/s; the study's -3..3). Finite values outside [0, 1] are clipped; NaN, infinite or
     wrongly shaped actions raise ``ValueError``.
 
     ## Observation space
@@ -153,9 +156,9 @@ class WarehouseCollectEnv(gym.Env):
     MuJoCo model ``assets/warehouse_collect.xml``, timestep 0.02 s, 20 substeps per action. The
     timestep is the largest that keeps the simulation stable and accurate: over states from
     random driving (wall and box contacts included), one 400 ms action at 0.02 s ends a mean
-    1.7 mm (p99 4.2 mm) from the same action simulated at 0.5 ms, without the chassis lifting
-    off: 4% of the 41 mm a full-speed action covers. At 0.04 s the error is 3.6 times larger
-    (6.0 mm, p99 16 mm); 0.01 s would cut it to 0.5 mm at twice the cost.
+    1.9 mm (p99 4.6 mm) from the same action simulated at 0.5 ms, without the chassis lifting
+    off: 3% of the 61 mm a full-speed action covers. At 0.04 s the error is 3.2 times larger
+    (6.0 mm, p99 15 mm); 0.01 s would cut it to 0.6 mm at twice the cost.
     ``tests/test_warehouse_collect.py`` re-measures this (against 1 ms). The wheels are velocity servos with a torque limit, so the robot
     accelerates like a small robot rather than instantly.
 
