@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from hrc_bench.envs.common import episode_human_rng
+from hrc_bench.envs.common import episode_human_rng, offscreen_renderer
 from hrc_bench.humans.gesture_supervisor import FIST, PALM, GestureSupervisor, GestureSupervisorProfile
 
 PHASES = ("pick", "place", "pick_and_place")
@@ -741,13 +741,7 @@ class CobotPickPlaceEnv(gym.Env):
             return None
         if self._renderer is None:
             size = self.render_size
-            try:
-                self._renderer = mujoco.Renderer(self._m, size, size)
-            except mujoco.FatalError as e:
-                raise RuntimeError(
-                    f"MuJoCo could not render offscreen ({e}); on a machine without a display set "
-                    "MUJOCO_GL=egl (or osmesa) before anything imports mujoco"
-                ) from None
+            self._renderer = offscreen_renderer(self._m, size, size)
             cam = mujoco.MjvCamera()
             cam.lookat[:] = (ORIGIN[0], ORIGIN[1], ORIGIN[2] + 0.05)
             cam.distance, cam.azimuth, cam.elevation = 1.3, 180.0, -35.0

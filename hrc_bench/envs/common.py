@@ -54,3 +54,16 @@ def check_discrete_action(action: Any, n: int, kind: str = "", note: str = "") -
     if not 0 <= index < n:
         raise ValueError(f"action must be {'a ' + kind + ' ' if kind else ''}in [0, {n}){note}, got {index}")
     return index
+
+
+def offscreen_renderer(model: Any, height: int, width: int) -> Any:
+    """A ``mujoco.Renderer``, or a one-line error saying how to render on a machine without a display."""
+    import mujoco
+
+    try:
+        return mujoco.Renderer(model, height, width)
+    except mujoco.FatalError as e:
+        raise RuntimeError(
+            f"MuJoCo could not render offscreen ({e}); on a machine without a display set "
+            "MUJOCO_GL=egl (or osmesa) before anything imports mujoco"
+        ) from None

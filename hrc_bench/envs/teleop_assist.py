@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hrc_bench.envs.cobot_pick_place import FINGER_OPEN, GRIP_OFFSET, HALF, fetch_model_path
-from hrc_bench.envs.common import episode_human_rng
+from hrc_bench.envs.common import episode_human_rng, offscreen_renderer
 from hrc_bench.fusion import ConsensusRule, KalmanFusion, PerformanceRule
 from hrc_bench.humans.teleop_partner import WORKSPACE, TeleopPartner, TeleopPartnerProfile
 
@@ -571,13 +571,7 @@ class TeleopAssistEnv(gym.Env):
             return None
         if self._renderer is None:
             size = self.render_size
-            try:
-                self._renderer = mujoco.Renderer(self._m, size, size)
-            except mujoco.FatalError as e:
-                raise RuntimeError(
-                    f"MuJoCo could not render offscreen ({e}); on a machine without a display set "
-                    "MUJOCO_GL=egl (or osmesa) before anything imports mujoco"
-                ) from None
+            self._renderer = offscreen_renderer(self._m, size, size)
             cam = mujoco.MjvCamera()
             cam.lookat[:] = (ORIGIN[0], ORIGIN[1], ORIGIN[2] + 0.08)
             cam.distance, cam.azimuth, cam.elevation = 1.1, 180.0, -30.0

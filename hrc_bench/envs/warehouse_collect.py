@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from hrc_bench.envs.common import human_rng
+from hrc_bench.envs.common import human_rng, offscreen_renderer
 from hrc_bench.humans.joystick_helper import JoystickHelper, JoystickHelperProfile
 
 ASSET = Path(__file__).resolve().parent / "assets" / "warehouse_collect.xml"
@@ -486,14 +486,8 @@ class WarehouseCollectEnv(gym.Env):
             return None
         size = self.render_size
         if self._renderer is None:
-            try:
-                self._renderer = mujoco.Renderer(self._m, size, size)
-                self._fp_renderer = mujoco.Renderer(self._m, size, size * 4 // 3)
-            except mujoco.FatalError as e:
-                raise RuntimeError(
-                    f"MuJoCo could not render offscreen ({e}); on a machine without a display set "
-                    "MUJOCO_GL=egl (or osmesa) before anything imports mujoco"
-                ) from None
+            self._renderer = offscreen_renderer(self._m, size, size)
+            self._fp_renderer = offscreen_renderer(self._m, size, size * 4 // 3)
             self._scene_option = mujoco.MjvOption()
             self._scene_option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = False
         self._renderer.update_scene(self._d, camera="top", scene_option=self._scene_option)
