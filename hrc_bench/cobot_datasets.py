@@ -27,11 +27,7 @@ and each episode's Minari metadata its ``source`` (expert, noisy, failed), ``hum
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 import tomllib
-import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -40,7 +36,7 @@ import gymnasium as gym
 import numpy as np
 
 from hrc_bench.cards import TaskCard, load_card, slug
-from hrc_bench.datasets import DatasetMissingError, datasets_root
+from hrc_bench.datasets import DatasetMissingError, create_from_buffers, datasets_root, staged_build
 from hrc_bench.policies import ScriptedPickPlace
 from hrc_bench.protocol import run_episode
 
@@ -222,36 +218,26 @@ def format_card(did: str, info: dict[str, Any]) -> str:
 
 def build(task_id: str, tier: str, phase: str, overwrite: bool = False, episodes: int | None = None) -> Path:
     """Build one dataset (``episodes`` overrides the card's count, e.g. for tests); return its folder."""
-    import minari
-
     did = dataset_id(task_id, tier, phase)
     card = load_card(task_id)
-    root = datasets_root()
-    target = root / did
+    target = datasets_root() / did
     if target.exists() and not overwrite:
         raise FileExistsError(f"dataset {did} already exists at {target}; pass --overwrite to rebuild it")
     buffers, about = _record(task_id, tier, phase, episodes)
-    root.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
-    previous = os.environ.get("MINARI_DATASETS_PATH")
-    try:
-        os.environ["MINARI_DATASETS_PATH"] = str(staging)
+    with staged_build(did, target):
         env = gym.make(task_id, phase=phase)  # its spec (id, version, phase) is stored with the data
-        with warnings.catch_warnings():
-            # the datasets are made by the project, not a person: there is no author email to give
-            warnings.filterwarnings("ignore", message=r"`author_email` is set to None", category=UserWarning)
-            dataset = minari.create_dataset_from_buffers(
-                dataset_id=did,
-                buffer=buffers,
-                env=env,
-                eval_env=env,
-                algorithm_name=f"hrc_bench.cobot_datasets ({tier}: {', '.join(SOURCES[tier])})",
-                author="hrc-bench",
-                code_permalink="hrc_bench/cobot_datasets.py",
-                description=f"The {phase} sub-task of {task_id}, {tier} tier: episodes of {', '.join(SOURCES[tier])} "
-                "controllers with the card's train people.",
-                requirements=[],
-            )
+        dataset = create_from_buffers(
+            dataset_id=did,
+            buffer=buffers,
+            env=env,
+            eval_env=env,
+            algorithm_name=f"hrc_bench.cobot_datasets ({tier}: {', '.join(SOURCES[tier])})",
+            author="hrc-bench",
+            code_permalink="hrc_bench/cobot_datasets.py",
+            description=f"The {phase} sub-task of {task_id}, {tier} tier: episodes of {', '.join(SOURCES[tier])} "
+            "controllers with the card's train people.",
+            requirements=[],
+        )
         dataset.storage.update_metadata(
             {"hrc_bench": dataset_card(task_id, tier, phase, buffers, about, card)}
         )
@@ -259,16 +245,6 @@ def build(task_id: str, tier: str, phase: str, overwrite: bool = False, episodes
             [{"source": a["source"], "human": a["human"], "success": a["success"]} for a in about]
         )
         env.close()
-        if target.exists():
-            shutil.rmtree(target)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(staging / did, target)
-    finally:
-        if previous is None:
-            os.environ.pop("MINARI_DATASETS_PATH", None)
-        else:
-            os.environ["MINARI_DATASETS_PATH"] = previous
-        shutil.rmtree(staging, ignore_errors=True)
     return target
 
 

@@ -15,10 +15,12 @@ crash never leaves a half-written one.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import tempfile
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -98,34 +100,42 @@ def _episode_buffers(task_id: str, tier: str) -> list[Any]:
 
 def build(task_id: str, tier: str = "expert", overwrite: bool = False) -> Path:
     """Build one demonstration dataset; return its folder. Refuses to overwrite unless asked."""
-    import minari
-
     did = dataset_id(task_id, tier)
     root = datasets_root()
     target = root / did
     if target.exists() and not overwrite:
         raise FileExistsError(f"dataset {did} already exists at {target}; pass --overwrite to rebuild it")
+    with staged_build(did, target):
+        env = gym.make(task_id)
+        create_from_buffers(
+            dataset_id=did,
+            buffer=_episode_buffers(task_id, tier),
+            env=env,
+            eval_env=env,
+            algorithm_name=f"hrc_bench.datasets ({TIERS[tier].description})",
+            author="hrc-bench",
+            code_permalink="hrc_bench/datasets.py",
+            description=f"Teaching-phase demonstrations for {task_id}: {TIERS[tier].description}.",
+            requirements=[],
+        )
+        env.close()
+    return target
+
+
+@contextlib.contextmanager
+def staged_build(did: str, target: Path) -> Iterator[None]:
+    """Build a dataset inside the block in a temporary folder, then move it to ``target``.
+
+    Minari writes under ``MINARI_DATASETS_PATH``, pointed at the temporary folder during the
+    block. A crash leaves no half-written dataset behind.
+    """
+    root = datasets_root()
     root.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
     previous = os.environ.get("MINARI_DATASETS_PATH")
     try:
         os.environ["MINARI_DATASETS_PATH"] = str(staging)
-        env = gym.make(task_id)
-        with warnings.catch_warnings():
-            # the datasets are made by the project, not a person: there is no author email to give
-            warnings.filterwarnings("ignore", message=r"`author_email` is set to None", category=UserWarning)
-            minari.create_dataset_from_buffers(
-                dataset_id=did,
-                buffer=_episode_buffers(task_id, tier),
-                env=env,
-                eval_env=env,
-                algorithm_name=f"hrc_bench.datasets ({TIERS[tier].description})",
-                author="hrc-bench",
-                code_permalink="hrc_bench/datasets.py",
-                description=f"Teaching-phase demonstrations for {task_id}: {TIERS[tier].description}.",
-                requirements=[],
-            )
-        env.close()
+        yield
         if target.exists():
             shutil.rmtree(target)
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -136,7 +146,16 @@ def build(task_id: str, tier: str = "expert", overwrite: bool = False) -> Path:
         else:
             os.environ["MINARI_DATASETS_PATH"] = previous
         shutil.rmtree(staging, ignore_errors=True)
-    return target
+
+
+def create_from_buffers(**kwargs: Any) -> Any:
+    """``minari.create_dataset_from_buffers``, without its warning about a missing author email."""
+    import minari
+
+    with warnings.catch_warnings():
+        # the datasets are made by the project, not a person: there is no author email to give
+        warnings.filterwarnings("ignore", message=r"`author_email` is set to None", category=UserWarning)
+        return minari.create_dataset_from_buffers(**kwargs)
 
 
 def load(task_id: str, tier: str = "expert") -> Any:
