@@ -16,7 +16,7 @@ COBOT  := HRC/CobotPickPlace-v0
 TELEOP := HRC/TeleopAssist-v0
 export MINARI_DATASETS_PATH ?= $(CURDIR)/runs/minari
 
-.PHONY: setup smoke full test lint docs-figure clean
+.PHONY: setup smoke full test lint docs docs-figure clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -68,6 +68,9 @@ full: setup
 
 test: setup
 	$(BIN)/python -m pytest
+
+docs: setup
+	$(BIN)/python -m mkdocs build --strict
 
 lint: setup
 	$(BIN)/ruff check .

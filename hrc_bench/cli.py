@@ -1,4 +1,5 @@
-"""The ``hrc-bench`` command: list, describe, evaluate, train, datasets, anchors, dtw-score, score, leaderboard.
+"""The ``hrc-bench`` command: list, describe, evaluate, train, datasets, anchors, dtw-score, score,
+validate, submit, verify, leaderboard.
 
 Every command has ``--help``; bad input ends with one line on stderr and exit status 2.
 """
@@ -112,9 +113,11 @@ def load_policy(spec: str, env: Any, algo: str | None) -> Any:
         from hrc_bench.runs import algo_class
 
         torch.set_num_threads(1)  # the baselines' networks are small: one thread is fastest
-        return sb3_policy(algo_class(algo or "dqfd").load(spec, device="cpu"))
+        return sb3_policy(_sb3_class(algo or "dqfd", algo_class).load(spec, device="cpu"))
     if ":" in spec:
         module, name = spec.split(":", 1)
+        if "" not in sys.path and str(Path.cwd()) not in sys.path:
+            sys.path.insert(0, str(Path.cwd()))  # a module in the current folder, as `python -m` finds it
         try:
             obj = getattr(importlib.import_module(module), name)
         except (ImportError, AttributeError) as e:
@@ -122,6 +125,25 @@ def load_policy(spec: str, env: Any, algo: str | None) -> Any:
         return obj(env) if isinstance(obj, type) else obj
     raise UsageError(
         f"--policy must be builtin:random|builtin:expert, a model .zip, or module:callable; got {spec!r}"
+    )
+
+
+def _sb3_class(algo: str, builtin: Any) -> Any:
+    """A model class by name: the baselines' (dqfd, dqn, td3, td3_help) or any SB3 / sb3-contrib one."""
+    from hrc_bench.runs import ALGOS
+
+    if algo in ALGOS:
+        return builtin(algo)
+    for module in ("stable_baselines3", "sb3_contrib"):
+        try:
+            cls = getattr(importlib.import_module(module), algo.upper(), None)
+        except ImportError:
+            continue
+        if cls is not None:
+            return cls
+    raise UsageError(
+        f"--algo {algo!r} is not a baseline ({', '.join(ALGOS)}) nor a stable-baselines3 or sb3-contrib "
+        "algorithm (sac, td3, ppo, tqc, ...)"
     )
 
 
@@ -134,18 +156,29 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
 
     card = load_card(args.task)
     env = gym.make(args.task)
-    policy = load_policy(args.policy, env, args.algo)
-    method = args.method or args.policy
+    seeds: list[int | None]
+    if args.train_seeds is not None:
+        seeds = list(parse_seeds(args.train_seeds))
+    else:
+        seeds = [args.train_seed] * len(args.policy)
+    if len(seeds) != len(args.policy):
+        raise UsageError(
+            f"--train-seeds names {len(seeds)} seeds for {len(args.policy)} --policy values; give one per policy"
+        )
+    if args.train_seeds is None and len(args.policy) > 1:
+        raise UsageError("several --policy values need --train-seeds, one seed per policy (e.g. 0-2)")
+    method = args.method or args.policy[0]
     start = time.perf_counter()
-    records = evaluate(
-        policy, card, policy_id=method, train_seed=args.train_seed, env_id=args.task, progress=True
-    )
+    records = []
+    for spec, seed in zip(args.policy, seeds, strict=True):
+        policy = load_policy(spec, env, args.algo)
+        records += evaluate(policy, card, policy_id=method, train_seed=seed, env_id=args.task, progress=True)
     results = results_file(
         records,
         method=method,
         task=args.task,
         budget=args.budget,
-        train_seeds=[] if args.train_seed is None else [args.train_seed],
+        train_seeds=[s for s in seeds if s is not None],
         wall_time_s=time.perf_counter() - start,
     )
     if args.out:
@@ -154,6 +187,67 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     from hrc_bench.scoring import format_table, summarize
 
     print(format_table(summarize(records, card)))
+
+
+def cmd_validate(args: argparse.Namespace) -> None:
+    from hrc_bench.leaderboard import ResultsError
+    from hrc_bench.submissions import validate
+
+    failed = []
+    for path in args.files:
+        try:
+            results = validate(path, require_actions=not args.no_actions)
+        except ResultsError as e:
+            print(f"invalid: {e}", file=sys.stderr)
+            failed.append(path)
+            continue
+        print(f"valid: {path} ({results.task}, {results.meta['method']!r}, {len(results.records)} episodes)")
+    if failed:
+        raise UsageError(f"{len(failed)} of {len(args.files)} files are invalid")
+
+
+def cmd_submit(args: argparse.Namespace) -> None:
+    from hrc_bench.submissions import submit
+
+    path = submit(
+        args.results,
+        name=args.name,
+        authors=args.authors,
+        url=args.url,
+        suite=args.suite,
+        out_dir=args.out,
+        overwrite=args.overwrite,
+    )
+    print(f"wrote {path}")
+    print(
+        f"next: `hrc-bench verify {path} --stamp`, `hrc-bench leaderboard build`, then open a pull request "
+        f"adding {path} (and its stamp)"
+    )
+
+
+def cmd_verify(args: argparse.Namespace) -> None:
+    from tqdm.auto import tqdm
+
+    from hrc_bench.verify import verify_results, write_stamp
+
+    failed = 0
+    for path in args.files:
+        bars: list[Any] = []
+
+        def progress(i: int, n: int, name: str = Path(path).name, bars: list[Any] = bars) -> None:
+            if not bars:
+                bars.append(tqdm(total=n, desc=f"verify {name}", unit="ep", leave=False))
+            bars[0].update(i + 1 - bars[0].n)
+
+        report = verify_results(path, progress=progress)
+        for bar in bars:
+            bar.close()
+        print(report.summary())
+        if report.ok and args.stamp:
+            print(f"  stamp: {write_stamp(report)}")
+        failed += not report.ok
+    if failed:
+        raise UsageError(f"{failed} of {len(args.files)} files failed verification")
 
 
 def cmd_train(args: argparse.Namespace) -> None:
@@ -292,13 +386,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="evaluate a policy under a task's protocol and write a results file")
     p.add_argument("--task", required=True)
     p.add_argument(
-        "--policy", required=True, help="builtin:random, builtin:expert, MODEL.zip, or module:callable"
+        "--policy",
+        required=True,
+        nargs="+",
+        help="builtin:random, builtin:expert, MODEL.zip, CNN.pt, or module:callable (obs -> action); "
+        "one per train seed",
     )
     p.add_argument(
-        "--algo", default=None, help="algorithm of a MODEL.zip (dqfd, dqn, td3, td3_help); default dqfd"
+        "--algo",
+        default=None,
+        help="class of a MODEL.zip: dqfd, dqn, td3, td3_help, or any stable-baselines3 / sb3-contrib "
+        "algorithm (sac, ppo, tqc, ...); default dqfd",
     )
     p.add_argument("--method", default=None, help="method name for the results file (default: the policy)")
-    p.add_argument("--train-seed", type=int, default=None)
+    p.add_argument("--train-seed", type=int, default=None, help="train seed of a single --policy")
+    p.add_argument("--train-seeds", default=None, help="train seeds of the --policy values, e.g. 0-2")
     p.add_argument("--budget", default="none", help="training budget the policy had (smoke, full, none)")
     p.add_argument("--out", default=None, help="results file to write (JSON)")
     p.set_defaults(func=cmd_evaluate)
@@ -366,6 +468,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("files", nargs="+")
     p.add_argument("--by-human", action="store_true", help="also break down by human profile")
     p.set_defaults(func=cmd_score)
+
+    p = sub.add_parser("validate", help="check results or submission files against the schema and protocol")
+    p.add_argument("files", nargs="+")
+    p.add_argument(
+        "--no-actions", action="store_true", help="accept records without action logs (not verifiable)"
+    )
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("submit", help="validate a results file and add it to leaderboards/submissions/")
+    p.add_argument("results")
+    p.add_argument("--name", required=True, help="the method's name on the leaderboard")
+    p.add_argument("--authors", required=True)
+    p.add_argument("--url", required=True, help="paper or code, https://...")
+    p.add_argument("--suite", default=None, help="the entry it counts under in the suite-wide table")
+    p.add_argument("--out", default="leaderboards/submissions")
+    p.add_argument("--overwrite", action="store_true")
+    p.set_defaults(func=cmd_submit)
+
+    p = sub.add_parser("verify", help="replay the recorded action logs and check every recorded number")
+    p.add_argument("files", nargs="+")
+    p.add_argument(
+        "--stamp",
+        action="store_true",
+        help="record each pass in leaderboards/verified/ (the leaderboard's verified column)",
+    )
+    p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser("leaderboard", help="regenerate the leaderboard tables from submissions")
     p.add_argument("action", choices=["build"])

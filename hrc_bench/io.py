@@ -30,5 +30,21 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def dumps(obj: Any) -> str:
+    """JSON with one-space indents; a top-level ``records`` list gets one compact line per record
+    (episode records carry action logs: thousands of numbers that would take a line each)."""
+    if not (isinstance(obj, dict) and isinstance(obj.get("records"), list) and obj["records"]):
+        return json.dumps(obj, indent=1, sort_keys=False, allow_nan=False) + "\n"
+    parts = []
+    for key, value in obj.items():
+        if key == "records":
+            lines = ",\n".join("  " + json.dumps(r, allow_nan=False, separators=(",", ":")) for r in value)
+            text = "[\n" + lines + "\n ]"
+        else:
+            text = json.dumps(value, indent=1, allow_nan=False).replace("\n", "\n ")
+        parts.append(f" {json.dumps(key)}: {text}")
+    return "{\n" + ",\n".join(parts) + "\n}\n"
+
+
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
-    return atomic_write_text(path, json.dumps(obj, indent=1, sort_keys=False, allow_nan=False) + "\n")
+    return atomic_write_text(path, dumps(obj))

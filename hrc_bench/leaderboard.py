@@ -135,8 +135,9 @@ def _check_record(r: Any, i: int, task: str, name: str) -> None:
             f"{where} has task_version {r['task_version']} but the task id {task!r} is version "
             f"{_task_version(task)}"
         )
+    _check_replay_fields(r, where)
     for key, value in r.items():
-        if key in _RECORD_TYPES:
+        if key in _RECORD_TYPES or key in REPLAY_KEYS:
             continue
         if isinstance(value, str):
             if len(value) > MAX_STRING_METRIC:
@@ -148,6 +149,55 @@ def _check_record(r: Any, i: int, task: str, name: str) -> None:
             raise ResultsError(
                 f"{where}[{key!r}] is {value!r}; task metrics must be finite numbers, bools, short strings "
                 "or null"
+            )
+
+
+REPLAY_KEYS = ("actions", "action_dtype", "env_kwargs")
+"""Optional record keys that let ``hrc-bench verify`` replay the episode (see :mod:`hrc_bench.verify`)."""
+ACTION_DTYPES = ("float32", "float64", "int64", "int32")
+MAX_ACTION_SIZE = 64
+"""Most numbers one logged action may hold."""
+
+
+def _check_replay_fields(r: dict[str, Any], where: str) -> None:
+    """The action log has one action per step, each an int or a flat list of finite numbers."""
+    if "action_dtype" in r and r["action_dtype"] not in ACTION_DTYPES:
+        raise ResultsError(
+            f"{where}['action_dtype'] is {r['action_dtype']!r}; expected one of {', '.join(ACTION_DTYPES)}"
+        )
+    if "env_kwargs" in r:
+        kwargs = r["env_kwargs"]
+        if not isinstance(kwargs, dict) or not all(
+            isinstance(k, str) and (isinstance(v, str | bool) or _is_number(v)) for k, v in kwargs.items()
+        ):
+            raise ResultsError(
+                f"{where}['env_kwargs'] is {kwargs!r}; expected an object of names to numbers, bools or strings"
+            )
+    if "actions" not in r:
+        return
+    actions = r["actions"]
+    if not isinstance(actions, list) or len(actions) != r["length"]:
+        got = f"a list of {len(actions)}" if isinstance(actions, list) else _kind(actions)
+        raise ResultsError(
+            f"{where}['actions'] is {got}; expected a list of {r['length']} actions (its length)"
+        )
+    if not actions:
+        return
+    if "action_dtype" not in r:
+        if not all(_is_int(a) for a in actions):
+            bad = next(a for a in actions if not _is_int(a))
+            raise ResultsError(
+                f"{where}['actions'] holds {bad!r}; without 'action_dtype' every action is an integer"
+            )
+        return
+    size = len(actions[0]) if isinstance(actions[0], list) else -1
+    for a in actions:
+        if not (
+            isinstance(a, list) and len(a) == size and 0 < size <= MAX_ACTION_SIZE and all(map(_is_number, a))
+        ):
+            raise ResultsError(
+                f"{where}['actions'] holds {str(a)[:80]}; expected lists of the same 1 to {MAX_ACTION_SIZE} "
+                "finite numbers"
             )
 
 
@@ -270,7 +320,7 @@ def _ranked(summaries: Iterable[Summary]) -> list[Summary]:
     return sorted(summaries, key=lambda s: (-s.iqm, s.method, s.budget, s.source))
 
 
-def _check_protocol(results: Results, card: TaskCard) -> None:
+def check_protocol(results: Results, card: TaskCard) -> None:
     """A leaderboard entry follows the card's evaluation protocol: revision, eval seeds, test humans."""
     name = results.path
     revision = results.records[0]["protocol_revision"]
@@ -299,7 +349,20 @@ def _check_protocol(results: Results, card: TaskCard) -> None:
             )
 
 
-def _csv(summaries: Sequence[Summary]) -> str:
+def _csv_cell(text: str) -> str:
+    # A spreadsheet would run a cell that starts like a formula: keep it text.
+    return "'" + text if text[:1] in ("=", "+", "-", "@", "\t", "\r") and not _looks_numeric(text) else text
+
+
+def _looks_numeric(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _csv(summaries: Sequence[Summary], verified: dict[str, bool] | None = None) -> str:
     secondary: list[str] = []
     for s in summaries:
         secondary += [m for m, _ in s.secondary if m not in secondary]
@@ -307,7 +370,7 @@ def _csv(summaries: Sequence[Summary]) -> str:
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(
         ["method", "budget", "runs", "episodes", "mean", "mean_ci_low", "mean_ci_high", "iqm", "iqm_ci_low",
-         "iqm_ci_high", "normalized_iqm", "success_rate", *secondary, "submission"]
+         "iqm_ci_high", "normalized_iqm", "success_rate", *secondary, "verified", "submission"]
     )  # fmt: skip
 
     def num(x: float | None) -> str:
@@ -316,9 +379,10 @@ def _csv(summaries: Sequence[Summary]) -> str:
     for s in summaries:
         values = dict(s.secondary)
         writer.writerow(
-            [s.method, s.budget, s.n_runs, s.n_episodes, num(s.mean), *map(num, s.mean_ci), num(s.iqm),
-             *map(num, s.iqm_ci), num(s.normalized_iqm), num(s.success_rate),
-             *(num(values.get(m)) for m in secondary), s.source]
+            [_csv_cell(s.method), s.budget, s.n_runs, s.n_episodes, num(s.mean), *map(num, s.mean_ci),
+             num(s.iqm), *map(num, s.iqm_ci), num(s.normalized_iqm), num(s.success_rate),
+             *(num(values.get(m)) for m in secondary), "yes" if (verified or {}).get(s.source) else "no",
+             _csv_cell(s.source)]
         )  # fmt: skip
     return buffer.getvalue()
 
@@ -361,13 +425,31 @@ def training_column(files: Sequence[Results]) -> tuple[str, dict[str, str]] | No
     return None
 
 
-def _with_source(
-    summaries: Sequence[Summary], markdown: bool, column: tuple[str, dict[str, str]] | None = None
-) -> str:
+def _cells(
+    summaries: Sequence[Summary],
+    column: tuple[str, dict[str, str]] | None = None,
+    verified: dict[str, bool] | None = None,
+) -> tuple[list[str], list[list[str]]]:
+    """The table's header and cells, with the training column and the verified column if given."""
     header, rows = table_rows(summaries)
     if column is not None:
         header = [*header, column[0]]
         rows = [[*row, column[1].get(s.source, "-")] for row, s in zip(rows, summaries, strict=True)]
+    if verified is not None:
+        header = [*header, "verified"]
+        rows = [
+            [*row, "yes" if verified.get(s.source) else "no"] for row, s in zip(rows, summaries, strict=True)
+        ]
+    return header, rows
+
+
+def _with_source(
+    summaries: Sequence[Summary],
+    markdown: bool,
+    column: tuple[str, dict[str, str]] | None = None,
+    verified: dict[str, bool] | None = None,
+) -> str:
+    header, rows = _cells(summaries, column, verified)
     rows = [[*row, f"`{s.source}`" if markdown else s.source] for row, s in zip(rows, summaries, strict=True)]
     return render_table([*header, "submission"], rows, markdown=markdown)
 
@@ -378,6 +460,7 @@ def _markdown(
     overall: list[Summary],
     by_human: list[Summary],
     column: tuple[str, dict[str, str]] | None,
+    verified: dict[str, bool] | None = None,
 ) -> str:
     span = anchors(card)
     norm = (
@@ -404,8 +487,10 @@ def _markdown(
         f"- Normalized IQM: {norm}.",
         "- Rows sorted by IQM, highest first."
         + TRAINING_NOTES.get(column[0] if column else "", "").format(card=card),
+        "- Verified: `hrc-bench verify` replayed every recorded episode's actions from its seed and got "
+        "back every recorded number (a stamp in `leaderboards/verified/` for this file's exact bytes).",
         "",
-        _with_source(overall, markdown=True, column=column),
+        _with_source(overall, markdown=True, column=column, verified=verified),
         "",
         "## By human profile",
     ]
@@ -434,31 +519,102 @@ def _card(results: Results) -> TaskCard:
         raise ResultsError(f"{results.path}: {e}") from None
 
 
+SUBMISSION_FILE = re.compile(r"[a-z0-9][a-z0-9_]{0,95}\.json")
+"""What a file in ``leaderboards/submissions/`` may be called (``hrc-bench submit`` names them so)."""
+
+
+def _plots(task_slug: str, out_dir: Path) -> list[tuple[str, str]]:
+    """Copy the task's figures from docs/ next to the page (it links nothing outside its folder)."""
+    import shutil
+
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    images = []
+    for png in sorted(docs.glob(f"{task_slug}_*.png")) + sorted(docs.glob(f"{task_slug}.png")):
+        target = out_dir / "plots" / png.name
+        if not target.exists() or target.read_bytes() != png.read_bytes():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(png, target)
+        images.append((f"plots/{png.name}", png.stem.replace("_", " ")))
+    return images
+
+
+def _html_table(
+    title: str,
+    summaries: Sequence[Summary],
+    column: tuple[str, dict[str, str]] | None,
+    verified: dict[str, bool] | None,
+    out_dir: Path,
+    submissions_dir: Path,
+) -> Any:
+    from hrc_bench.leaderboard_html import Table
+
+    header, rows = _cells(summaries, column, verified)
+    rows = [[*row, s.source] for row, s in zip(rows, summaries, strict=True)]
+    prefix = _relative(submissions_dir, out_dir)
+    links = [f"{prefix}/{s.source}" if prefix else None for s in summaries]
+    columns = list(zip(*rows, strict=True)) if rows else []
+    numeric = [bool(rows) and _numeric_cells(c) for c in columns] or None
+    return Table(title, [*header, "submission"], rows, numeric=numeric, links=links)
+
+
+def _numeric_cells(cells: Sequence[str]) -> bool:
+    from hrc_bench.scoring import _numeric_column
+
+    return _numeric_column(cells)
+
+
+def _relative(target: Path, start: Path) -> str | None:
+    """``target`` relative to ``start`` when it is inside it (the page links only inside its folder)."""
+    try:
+        return target.resolve().relative_to(start.resolve()).as_posix()
+    except ValueError:
+        return None
+
+
 def build_leaderboard(
-    submissions_dir: str | Path = "leaderboards/submissions", out_dir: str | Path = "leaderboards"
+    submissions_dir: str | Path = "leaderboards/submissions",
+    out_dir: str | Path = "leaderboards",
+    stamps_dir: str | Path | None = None,
 ) -> list[Path]:
-    """Write ``<out_dir>/<slug>.md`` and ``<slug>.csv`` for each task with submissions; return their paths.
+    """Write ``<out_dir>/<slug>.md`` and ``<slug>.csv`` per task, the suite table and ``index.html``.
 
     Every submission is validated (a malformed one raises :class:`ResultsError` naming it) and
     must follow its task card's current protocol. One row per (method, budget), sorted by
-    primary-metric IQM, highest first. The output is deterministic (fixed bootstrap seed).
+    primary-metric IQM, highest first; "verified" where ``stamps_dir`` (default: ``verified/``
+    beside the submissions folder) holds a passed replay of the file's exact bytes. The output
+    is deterministic (fixed bootstrap seed).
     """
-    submissions_dir = Path(submissions_dir)
+    from hrc_bench import suite
+    from hrc_bench.leaderboard_html import Section, Table, write_page
+    from hrc_bench.submissions import read
+    from hrc_bench.verify import is_verified
+
+    submissions_dir, out_dir = Path(submissions_dir), Path(out_dir)
     if not submissions_dir.is_dir():
         raise ResultsError(f"{submissions_dir}: no such submissions folder")
+    stamps = Path(stamps_dir) if stamps_dir is not None else submissions_dir.parent / "verified"
     by_task: dict[str, list[Results]] = {}
+    verified: dict[str, bool] = {}
     for path in sorted(submissions_dir.glob("*.json")):
-        results = load_results(path)
+        if not SUBMISSION_FILE.fullmatch(path.name):
+            raise ResultsError(
+                f"{path}: a submission file name is lowercase letters, digits and underscores ending in "
+                ".json (`hrc-bench submit` names it)"
+            )
+        results = read(path)
         by_task.setdefault(results.task, []).append(results)
+        verified[path.name] = is_verified(path, stamps)
     written = []
+    sections = []
+    cards: dict[str, TaskCard] = {}
     for task in sorted(by_task):
         files = by_task[task]
-        card = _card(files[0])
+        card = cards[task] = _card(files[0])
         overall, by_human = [], []
         column = training_column(files)
         seen: dict[tuple[str, str], str] = {}
         for results in files:
-            _check_protocol(results, card)
+            check_protocol(results, card)
             rows = _summaries(results, card, ("policy",))
             for s in rows:
                 if (s.method, s.budget) in seen:
@@ -469,11 +625,86 @@ def build_leaderboard(
                 seen[s.method, s.budget] = results.path.name
             overall += rows
             by_human += _summaries(results, card, ("policy", "human"))
-        out = Path(out_dir) / slug(task)  # a variant id gets its own tables, under its parent's protocol
-        markdown = _markdown(task, card, _ranked(overall), by_human, column)
+        out = out_dir / slug(task)  # a variant id gets its own tables, under its parent's protocol
+        markdown = _markdown(task, card, _ranked(overall), by_human, column, verified)
+        header, cross = suite.cross_partner(files, card)
+        markdown += "\n## Across partners\n\n" + CROSS_NOTE + "\n\n" + render_table(header, cross) + "\n"
         written.append(atomic_write_text(out.with_suffix(".md"), markdown))
-        written.append(atomic_write_text(out.with_suffix(".csv"), _csv(_ranked(overall))))
+        written.append(atomic_write_text(out.with_suffix(".csv"), _csv(_ranked(overall), verified)))
+        tables = [
+            _html_table("Leaderboard", _ranked(overall), column, verified, out_dir, submissions_dir),
+            Table(
+                "Across partners",
+                header,
+                cross,
+                numeric=[bool(cross) and _numeric_cells(c) for c in zip(*cross, strict=True)] or None,
+                note=CROSS_NOTE,
+            ),
+        ]
+        sections.append(
+            Section(
+                id=slug(task),
+                title=task,
+                intro=f"{card.summary} Primary metric {card.primary_metric} (max {card.primary_max:g}); protocol "
+                f"revision {card.revision}.",
+                tables=tables,
+                images=_plots(slug(task), out_dir),
+            )
+        )
+    suite_rows = suite.suite_table(by_task, cards, N_RESAMPLES, BOOTSTRAP_SEED)
+    labels = [r.label for r in suite_rows]
+    p_header, p_rows = suite.improvement_header_rows(
+        suite.improvement_matrix({r.label: r.scores for r in suite_rows}), labels
+    )
+    suite_md = suite.suite_markdown(suite_rows, cards, N_RESAMPLES)
+    suite_md += "\n## Probability of improvement\n\n" + render_table(p_header, p_rows) + "\n"
+    images: list[tuple[str, str]] = []
+    try:
+        taus = np.linspace(-0.5, 1.5, 81)
+        profiles = suite.profile({r.label: r.scores for r in suite_rows}, taus)
+        written.append(
+            suite.write_profile_png(out_dir / "plots" / "performance_profiles.png", profiles, taus)
+        )
+        images.append(("plots/performance_profiles.png", "performance profiles"))
+        suite_md += "\n## Performance profiles\n\n![performance profiles](plots/performance_profiles.png)\n"
+    except ImportError:  # matplotlib is in the baselines extra; the tables do not need it
+        pass
+    written.append(atomic_write_text(out_dir / "suite.md", suite_md))
+    s_header, s_rows = suite.suite_header_rows(suite_rows, sorted(by_task))
+    sections.insert(
+        0,
+        Section(
+            id="suite",
+            title="Suite",
+            intro=SUITE_NOTE,
+            tables=[
+                Table(
+                    "Suite-wide score",
+                    s_header,
+                    s_rows,
+                    numeric=[_numeric_cells(c) for c in zip(*s_rows, strict=True)] if s_rows else None,
+                ),
+                Table("Probability of improvement, P(row > column)", p_header, p_rows),
+            ],
+            images=images,
+        ),
+    )
+    n_files = sum(len(f) for f in by_task.values())
+    written.append(
+        write_page(out_dir / "index.html", sections, generated=f"{n_files} submissions, {len(by_task)} tasks")
+    )
     return written
+
+
+CROSS_NOTE = (
+    "Trained with the task's training human profiles, evaluated on each held-out profile: the mean "
+    "primary metric per profile over runs, and the worst case."
+)
+SUITE_NOTE = (
+    "Per-task normalised scores (0 = random policy, 1 = scripted expert, the task cards' anchors); "
+    "suite IQM and mean over all runs of the tasks an entry covers, with 95% stratified-bootstrap CIs "
+    "(runs resampled within each task)."
+)
 
 
 def score_files(paths: Iterable[str | Path], by_human: bool = False, markdown: bool = False) -> str:

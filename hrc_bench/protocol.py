@@ -181,10 +181,24 @@ def evaluate(
         for metric in (card.primary_metric, *card.secondary_metrics):
             if metric not in record and metric in info:
                 record[metric] = info[metric]
+        record.update(action_log(episode.actions))
         records.append(record)
     for env in envs.values():
         env.close()
     return records
+
+
+def action_log(actions: list[Any]) -> dict[str, Any]:
+    """The record fields that let ``hrc-bench verify`` replay an episode: its actions, as JSON.
+
+    Discrete actions are a list of ints; array actions a list of lists of numbers, with their
+    dtype in ``action_dtype`` (replayed as that dtype, so float32 arithmetic in an env gives
+    the same bits; float32 values are exact as JSON doubles).
+    """
+    if all(isinstance(a, int) for a in actions):
+        return {"actions": list(actions)}
+    arrays = [np.asarray(a) for a in actions]
+    return {"actions": [a.tolist() for a in arrays], "action_dtype": str(arrays[0].dtype)}
 
 
 def _git_commit() -> str | None:

@@ -386,12 +386,27 @@ def _numeric_column(cells: Sequence[str]) -> bool:
     return any(map(number, cells)) and all(number(c) or c == "-" for c in cells)
 
 
+_MD_ESCAPES = str.maketrans({"&": "&amp;", "<": "&lt;", ">": "&gt;", "|": "\\|", "\\": "\\\\"})
+
+
+def md_cell(cell: str) -> str:
+    """A table cell's text made inert in markdown: no HTML, no links or images, no broken rows.
+
+    A cell that is one code span (a file name, like ```x.json```) is kept as code: inside it
+    nothing is interpreted, so only line breaks and pipes are escaped.
+    """
+    cell = "".join(c if c.isprintable() else " " for c in cell)
+    if len(cell) > 2 and cell[0] == cell[-1] == "`" and "`" not in cell[1:-1]:
+        return cell.replace("|", "\\|")
+    return cell.replace("`", "'").translate(_MD_ESCAPES).replace("](", "\\](")
+
+
 def render_table(header: list[str], rows: list[list[str]], markdown: bool = True) -> str:
     """A GitHub-markdown pipe table, or plain text with aligned columns."""
     if markdown:
 
         def line(cells: list[str]) -> str:
-            return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+            return "| " + " | ".join(map(md_cell, cells)) + " |"
 
         columns = list(zip(*rows, strict=True)) if rows else [() for _ in header]
         rule = "|" + "|".join("---:" if _numeric_column(c) else "---" for c in columns) + "|"

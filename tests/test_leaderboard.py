@@ -109,7 +109,12 @@ def test_slug_is_the_snake_case_name_without_version() -> None:
 def test_build_writes_markdown_and_csv_ranked_by_iqm(submissions: Path, tmp_path: Path) -> None:
     out = tmp_path / "boards"
     paths = build_leaderboard(submissions, out)
-    assert paths == [out / "letter_assembly.md", out / "letter_assembly.csv"]
+    assert paths[:2] == [out / "letter_assembly.md", out / "letter_assembly.csv"]
+    assert set(paths[2:]) == {
+        out / "suite.md",
+        out / "index.html",
+        out / "plots" / "performance_profiles.png",
+    }
     rows = csv_rows(out / "letter_assembly.csv")
     assert [(r["method"], r["budget"], r["submission"]) for r in rows] == [
         ("DQfD", "full", "dqfd.json"),
@@ -297,9 +302,15 @@ def test_episodes_to_convergence_column(tmp_path: Path) -> None:
 def test_committed_leaderboard_is_what_the_submissions_generate(tmp_path: Path) -> None:
     """leaderboards/*.md and *.csv are generated, never edited: rebuilding gives the same bytes."""
     root = Path(__file__).resolve().parent.parent / "leaderboards"
-    written = build_leaderboard(root / "submissions", tmp_path)
+    import shutil
+
+    shutil.copytree(root / "submissions", tmp_path / "submissions")  # the page links to them
+    if (root / "verified").is_dir():
+        shutil.copytree(root / "verified", tmp_path / "verified")
+    written = build_leaderboard(tmp_path / "submissions", tmp_path)
     assert written
     for path in written:
-        assert path.read_text() == (root / path.name).read_text(), (
-            f"{path.name} differs: run hrc-bench leaderboard build"
+        name = path.relative_to(tmp_path)
+        assert path.read_bytes() == (root / name).read_bytes(), (
+            f"{name} differs: run hrc-bench leaderboard build"
         )

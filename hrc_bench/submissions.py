@@ -1,0 +1,213 @@
+"""Submitting to a leaderboard: reading untrusted results files, validating them, writing submissions.
+
+A submission is data, never code: JSON only (nothing is unpickled or imported from it),
+at most :data:`MAX_BYTES` and :data:`MAX_DEPTH` levels deep, with every string escaped
+where it is shown (:func:`hrc_bench.leaderboard.md_text`, the page's ``html.escape``) and a
+file name made from a safe slug. :func:`validate` is what ``hrc-bench validate`` (and CI, on
+``leaderboards/submissions/``) runs; each refusal is one line naming the file and what was
+expected.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections import Counter
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlparse
+
+import gymnasium as gym
+
+import hrc_bench
+from hrc_bench.cards import CardError, TaskCard, load_card, slug
+from hrc_bench.io import atomic_write_json
+from hrc_bench.leaderboard import Results, ResultsError, check_protocol, parse_results
+from hrc_bench.protocol import episodes, eval_humans
+
+MAX_BYTES = 32 * 1024 * 1024
+"""Largest results file accepted (the biggest published one, with action logs, is a few MB)."""
+MAX_DEPTH = 12
+"""Deepest JSON nesting accepted (a results file needs 5: file, records, record, actions, action)."""
+MAX_NAME = 80
+MIN_TRAIN_SEEDS = {"full": 3, "smoke": 1}
+"""Fewest train seeds a trained method's results may have, by budget (rliable: at least 3 runs)."""
+MATCHED_PACKAGES = ("hrc-bench", "gymnasium")
+"""Packages whose major.minor version must match this checkout's (the envs' dynamics and API)."""
+
+
+def _depth(value: Any, limit: int) -> int:
+    """Nesting depth of parsed JSON, iteratively (a hostile file cannot exhaust the stack here)."""
+    deepest, stack = 0, [(value, 1)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, dict | list):
+            deepest = max(deepest, d)
+            if deepest > limit:
+                return deepest
+            stack.extend((c, d + 1) for c in (v.values() if isinstance(v, dict) else v))
+    return deepest
+
+
+def read(path: str | Path) -> Results:
+    """Read an untrusted results file: size, JSON, depth, then the schema (:func:`parse_results`)."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise ResultsError(f"{path}: no such results file") from None
+    if size > MAX_BYTES:
+        raise ResultsError(f"{path}: {size:,} bytes; a results file may have at most {MAX_BYTES:,}")
+    if path.suffix != ".json":
+        raise ResultsError(f"{path}: a results file is a .json file")
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ResultsError(f"{path}: not UTF-8 text; a results file is JSON") from None
+    except json.JSONDecodeError as e:
+        raise ResultsError(f"{path}: not valid JSON (line {e.lineno} column {e.colno}: {e.msg})") from None
+    except RecursionError:
+        raise ResultsError(f"{path}: JSON nested too deeply; at most {MAX_DEPTH} levels") from None
+    depth = _depth(data, MAX_DEPTH)
+    if depth > MAX_DEPTH:
+        raise ResultsError(f"{path}: JSON nested {depth}+ levels deep; at most {MAX_DEPTH}")
+    return parse_results(data, path)
+
+
+def _major_minor(version: str) -> str:
+    return ".".join(version.split(".")[:2])
+
+
+def _current_version(task: str) -> int:
+    """The newest registered version of ``task``'s env name."""
+    name = task.rsplit("-v", 1)[0]
+    versions = [int(i.rsplit("-v", 1)[1]) for i in gym.registry if i.rsplit("-v", 1)[0] == name and "-v" in i]
+    return max(versions) if versions else -1
+
+
+def _installed_versions() -> dict[str, str]:
+    from importlib import metadata
+
+    return {"hrc-bench": hrc_bench.__version__, "gymnasium": metadata.version("gymnasium")}
+
+
+def _plan(card: TaskCard, task: str) -> Counter[tuple[Any, ...]]:
+    """The protocol's episodes of one run: (eval_seed, episode, human, condition) -> 1."""
+    probe = gym.make(task)
+    products = getattr(probe.unwrapped, card.condition + "s", None) if card.conditions is None else None
+    probe.close()
+    plan = episodes(card, eval_humans(card, task), None if products is None else tuple(products))
+    return Counter((e.eval_seed, e.episode, e.human, e.product) for e in plan)
+
+
+def validate(path: str | Path, require_actions: bool = True) -> Results:
+    """Everything a leaderboard needs of a results file, or a :class:`ResultsError` (one line).
+
+    Schema, protocol revision, current task version, exactly the protocol's eval seeds, human
+    profiles and episodes for every run, enough train seeds, matching package versions, no
+    duplicated episode, and (``require_actions``) an action log on every record for ``verify``.
+    """
+    results = read(path)
+    name, task, meta = results.path, results.task, results.meta
+    if task not in gym.registry:
+        raise ResultsError(f"{name}: task {task!r} is not a registered hrc-bench task; see `hrc-bench list`")
+    current = _current_version(task)
+    if int(task.rsplit("-v", 1)[1]) != current:
+        raise ResultsError(
+            f"{name}: task {task} is not the current version (v{current}); re-evaluate on the current one"
+        )
+    try:
+        card = load_card(task)
+    except CardError as e:
+        raise ResultsError(f"{name}: {e}") from None
+    check_protocol(results, card)
+    installed = _installed_versions()
+    for package in MATCHED_PACKAGES:
+        theirs = meta["packages"].get(package)
+        if theirs is None or _major_minor(theirs) != _major_minor(installed[package]):
+            raise ResultsError(
+                f"{name}: made with {package} {theirs or '(not recorded)'}, this checkout has "
+                f"{installed[package]}; re-evaluate with matching versions ({package} {_major_minor(installed[package])}.x)"
+            )
+    plan = _plan(card, task)
+    runs: dict[tuple[str, Any], Counter[tuple[Any, ...]]] = {}
+    for r in results.records:
+        key = (r["eval_seed"], r["episode"], r["human"], r.get(card.condition))
+        runs.setdefault((r["policy"], r["train_seed"]), Counter())[key] += 1
+    for (policy, train_seed), got in sorted(runs.items(), key=str):
+        if got != plan:
+            extra, missing = got - plan, plan - got
+            what = (
+                f"has episode {sorted(extra, key=str)[0]} twice or outside the protocol"
+                if extra
+                else f"lacks {sum(missing.values())} of the protocol's {sum(plan.values())} episodes, "
+                f"e.g. {sorted(missing, key=str)[0]}"
+            )
+            raise ResultsError(
+                f"{name}: policy {policy!r} train_seed {train_seed} {what} (eval_seed, episode, human, "
+                f"{card.condition}); evaluate with `hrc-bench evaluate`, which runs exactly the protocol"
+            )
+    trained = sorted({s for _, s in runs if s is not None})
+    fewest = MIN_TRAIN_SEEDS.get(meta["budget"], 0)
+    if any(s is not None for _, s in runs) and len(trained) < fewest:
+        raise ResultsError(
+            f"{name}: {len(trained)} train seed(s) at budget {meta['budget']!r}; at least {fewest} are needed"
+        )
+    if require_actions:
+        lacking = sum("actions" not in r for r in results.records)
+        if lacking:
+            raise ResultsError(
+                f"{name}: {lacking} of {len(results.records)} records have no action log ('actions'); "
+                "`hrc-bench evaluate` records one, and `hrc-bench verify` needs it"
+            )
+    return results
+
+
+def safe_name(text: str) -> str:
+    """A file-name slug: lowercase ASCII letters, digits and single underscores, at most 48 characters."""
+    s = re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")[:48].strip("_")
+    if not s:
+        raise ResultsError(f"--name {text!r} has no letters or digits to name the submission file with")
+    return s
+
+
+def _check_url(url: str) -> str:
+    parsed = urlparse(url)
+    if parsed.scheme not in ("https", "http") or not parsed.netloc or any(c in url for c in "\"'<> \n\t"):
+        raise ResultsError(f"--url must be an http(s) address like https://example.org/paper, got {url!r}")
+    return url
+
+
+def _check_text(flag: str, text: str) -> str:
+    if not text.strip() or len(text) > MAX_NAME or any(ord(c) < 32 for c in text):
+        raise ResultsError(f"{flag} must be 1 to {MAX_NAME} printable characters, got {text[:100]!r}")
+    return text
+
+
+def submit(
+    results_path: str | Path,
+    *,
+    name: str,
+    authors: str,
+    url: str,
+    suite: str | None = None,
+    out_dir: str | Path = "leaderboards/submissions",
+    overwrite: bool = False,
+) -> Path:
+    """Validate a results file and write it as ``<out_dir>/<name>_<task>_<budget>.json``."""
+    results = validate(results_path)
+    submission = {
+        "name": _check_text("--name", name),
+        "authors": _check_text("--authors", authors),
+        "url": _check_url(url),
+    }
+    if suite is not None:
+        submission["suite"] = _check_text("--suite", suite)
+    data = json.loads(Path(results_path).read_text(encoding="utf-8"))
+    data["submission"] = submission
+    data["meta"]["method"] = submission["name"]
+    target = Path(out_dir) / f"{safe_name(name)}_{slug(results.task)}_{results.meta['budget']}.json"
+    if target.exists() and not overwrite:
+        raise ResultsError(f"{target} exists; pass --overwrite to replace it, or choose another --name")
+    parse_results(data, target)  # what is written is still a valid results file
+    return atomic_write_json(target, data)

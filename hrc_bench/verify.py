@@ -1,0 +1,206 @@
+"""Replay verification: re-run every recorded episode from its seed and action log.
+
+The envs are deterministic from a reset seed, so an episode record's ``actions`` (see
+:func:`hrc_bench.protocol.action_log`) replayed from ``episode_seed(eval_seed, episode)`` with
+the record's human profile, condition and ``env_kwargs`` must give back exactly the recorded
+return, length, success and every task metric the env reports in its last ``info``. A
+submission whose numbers were edited fails here.
+
+:func:`verify_results` checks one results file; :func:`write_stamp` records a pass as a small
+stamp file keyed by the submission's SHA-256, which the leaderboard's "verified" column reads
+(replaying every submission on every build would be too slow for StationAssist's images).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hrc_bench.cards import TaskCard, load_card
+from hrc_bench.io import atomic_write_json
+from hrc_bench.leaderboard import REPLAY_KEYS, Results
+from hrc_bench.protocol import episode_seed
+from hrc_bench.scoring import REQUIRED_KEYS
+
+STAMP_SCHEMA = "hrc-bench/verified/1"
+REL_TOL = 1e-9
+"""Relative tolerance on replayed floats: JSON round-trips doubles exactly; this only absorbs
+summation-order noise in a metric, never an edited number."""
+
+
+@dataclass
+class Report:
+    """What :func:`verify_results` found."""
+
+    path: Path
+    records: int = 0
+    steps: int = 0
+    seconds: float = 0.0
+    mismatches: list[str] = field(default_factory=list)
+    unchecked: set[str] = field(default_factory=set)
+    """Record metrics the env's last info does not hold (computed outside the env): not replayable."""
+    missing_actions: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return not self.mismatches and self.missing_actions == 0 and self.records > 0
+
+    def summary(self) -> str:
+        name = self.path.name
+        if self.missing_actions:
+            return (
+                f"{name}: NOT VERIFIED: {self.missing_actions} of {self.records} records have no action log "
+                "(re-evaluate with `hrc-bench evaluate`, which records one)"
+            )
+        if self.mismatches:
+            return f"{name}: FAILED: {len(self.mismatches)} mismatches; first: {self.mismatches[0]}"
+        rate = self.steps / self.seconds if self.seconds > 0 else math.inf
+        extra = (
+            f"; not replayable (computed outside the env): {', '.join(sorted(self.unchecked))}"
+            if self.unchecked
+            else ""
+        )
+        return (
+            f"{name}: verified: {self.records} episodes, {self.steps:,} steps replayed in {self.seconds:.1f} s "
+            f"({rate:,.0f} steps/s){extra}"
+        )
+
+
+def _same(recorded: Any, replayed: Any) -> bool:
+    if isinstance(recorded, bool) or isinstance(replayed, bool | np.bool_):
+        return bool(recorded) == bool(replayed)
+    if recorded is None or replayed is None:
+        return recorded is None and replayed is None
+    if isinstance(recorded, str) or isinstance(replayed, str):
+        return recorded == replayed
+    try:
+        a, b = float(recorded), float(replayed)
+    except (TypeError, ValueError):
+        return False
+    return a == b or math.isclose(a, b, rel_tol=REL_TOL, abs_tol=1e-12)
+
+
+def _actions(record: dict[str, Any]) -> list[Any]:
+    dtype = record.get("action_dtype")
+    if dtype is None:
+        return [np.int64(a) for a in record["actions"]]
+    return list(np.asarray(record["actions"], dtype=dtype))
+
+
+def replay(env: gym.Env, record: dict[str, Any], card: TaskCard) -> tuple[float, int, dict[str, Any], bool]:
+    """Replay one record's actions from its reset seed: (return, length, last info, episode over)."""
+    condition = record.get(card.condition)
+    options = None if condition is None else {card.condition: condition}
+    env.reset(seed=episode_seed(record["eval_seed"], record["episode"]), options=options)
+    ret, length, over = 0.0, 0, False
+    info: dict[str, Any] = {}
+    step = env.step
+    for a in _actions(record):
+        _, reward, terminated, truncated, info = step(a)
+        ret += float(reward)
+        length += 1
+        if terminated or truncated:
+            over = True
+            break
+    return ret, length, info, over
+
+
+def verify_results(
+    results: Results | str | Path,
+    progress: Callable[[int, int], None] | None = None,
+) -> Report:
+    """Replay every record of a results file; the report lists each difference from the record."""
+    if not isinstance(results, Results):
+        from hrc_bench.submissions import read
+
+        results = read(results)  # untrusted input: size and depth limits first
+    card = load_card(results.task)
+    report = Report(results.path, records=len(results.records))
+    envs: dict[tuple[str, str], gym.Env] = {}
+    start = time.perf_counter()
+    for i, r in enumerate(results.records):
+        if progress is not None:
+            progress(i, len(results.records))
+        if "actions" not in r:
+            report.missing_actions += 1
+            continue
+        kwargs = dict(r.get("env_kwargs") or {})
+        key = (r["human"], json.dumps(kwargs, sort_keys=True))
+        if key not in envs:
+            envs[key] = gym.make(r["task"], human=r["human"], **kwargs)
+        ret, length, info, over = replay(envs[key], r, card)
+        report.steps += length
+        where = f"records[{i}] (eval_seed {r['eval_seed']}, human {r['human']!r}, episode {r['episode']})"
+        if not over:
+            report.mismatches.append(f"{where}: the episode is not over after its {length} logged actions")
+        checks = {"return": ret, "length": length, "success": bool(info.get("is_success", False))}
+        for key_ in r:
+            if key_ in REQUIRED_KEYS or key_ in REPLAY_KEYS or key_ == card.condition:
+                continue
+            if key_ in info:
+                checks[key_] = info[key_]
+            else:
+                report.unchecked.add(key_)
+        if card.primary_metric in report.unchecked:
+            report.mismatches.append(
+                f"{where}: the primary metric {card.primary_metric!r} is not in the env's info"
+            )
+        for key_, value in checks.items():
+            if not _same(r[key_], value):
+                report.mismatches.append(
+                    f"{where}: {key_} is {r[key_]!r} in the file but {value!r} on replay"
+                )
+    report.seconds = time.perf_counter() - start
+    for env in envs.values():
+        env.close()
+    return report
+
+
+def digest(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def stamp_path(submission: str | Path, stamps_dir: str | Path | None = None) -> Path:
+    submission = Path(submission)
+    folder = Path(stamps_dir) if stamps_dir is not None else submission.parent.parent / "verified"
+    return folder / f"{submission.stem}.json"
+
+
+def write_stamp(report: Report, stamps_dir: str | Path | None = None) -> Path:
+    """Record a passed verification of this exact file (its SHA-256) for the leaderboard."""
+    if not report.ok:
+        raise ValueError(f"{report.path}: only a verified file gets a stamp ({report.summary()})")
+    return atomic_write_json(
+        stamp_path(report.path, stamps_dir),
+        {
+            "schema": STAMP_SCHEMA,
+            "file": report.path.name,
+            "sha256": digest(report.path),
+            "episodes": report.records,
+            "steps": report.steps,
+            "unchecked": sorted(report.unchecked),
+        },
+    )
+
+
+def is_verified(submission: str | Path, stamps_dir: str | Path | None = None) -> bool:
+    """True when a stamp records a passed replay of exactly this file's bytes."""
+    path = stamp_path(submission, stamps_dir)
+    try:
+        stamp = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return (
+        isinstance(stamp, dict)
+        and stamp.get("schema") == STAMP_SCHEMA
+        and stamp.get("sha256") == digest(submission)
+    )
