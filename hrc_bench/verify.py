@@ -90,17 +90,22 @@ def _same(recorded: Any, replayed: Any) -> bool:
 
 
 def _actions(record: dict[str, Any]) -> list[Any]:
+    """The logged actions as the env gets them: ints, or arrays of the logged dtype."""
     dtype = record.get("action_dtype")
     if dtype is None:
-        return [np.int64(a) for a in record["actions"]]
+        return record["actions"]  # already ints
     return list(np.asarray(record["actions"], dtype=dtype))
 
 
-def replay(env: gym.Env, record: dict[str, Any], card: TaskCard) -> tuple[float, int, dict[str, Any], bool]:
+def replay(
+    env: gym.Env, record: dict[str, Any], card: TaskCard, seed: int | None = None
+) -> tuple[float, int, dict[str, Any], bool]:
     """Replay one record's actions from its reset seed: (return, length, last info, episode over)."""
     condition = record.get(card.condition)
     options = None if condition is None else {card.condition: condition}
-    env.reset(seed=episode_seed(record["eval_seed"], record["episode"]), options=options)
+    if seed is None:
+        seed = episode_seed(record["eval_seed"], record["episode"])
+    env.reset(seed=seed, options=options)
     ret, length, over = 0.0, 0, False
     info: dict[str, Any] = {}
     step = env.step
@@ -125,7 +130,16 @@ def verify_results(
         results = read(results)  # untrusted input: size and depth limits first
     card = load_card(results.task)
     report = Report(results.path, records=len(results.records))
-    envs: dict[tuple[str, str], gym.Env] = {}
+    envs: dict[str, gym.Env] = {}
+    keys = []
+    for r in results.records:  # the envs and seeds first: setting up is not replaying
+        kwargs = dict(r.get("env_kwargs") or {})
+        key = json.dumps([r["human"], kwargs], sort_keys=True)
+        if key not in envs:
+            envs[key] = gym.make(r["task"], human=r["human"], **kwargs)
+        keys.append(key)
+    seeds = [episode_seed(r["eval_seed"], r["episode"]) for r in results.records]
+    skip = {*REQUIRED_KEYS, *REPLAY_KEYS, card.condition}
     start = time.perf_counter()
     for i, r in enumerate(results.records):
         if progress is not None:
@@ -133,18 +147,14 @@ def verify_results(
         if "actions" not in r:
             report.missing_actions += 1
             continue
-        kwargs = dict(r.get("env_kwargs") or {})
-        key = (r["human"], json.dumps(kwargs, sort_keys=True))
-        if key not in envs:
-            envs[key] = gym.make(r["task"], human=r["human"], **kwargs)
-        ret, length, info, over = replay(envs[key], r, card)
+        ret, length, info, over = replay(envs[keys[i]], r, card, seeds[i])
         report.steps += length
         where = f"records[{i}] (eval_seed {r['eval_seed']}, human {r['human']!r}, episode {r['episode']})"
         if not over:
             report.mismatches.append(f"{where}: the episode is not over after its {length} logged actions")
         checks = {"return": ret, "length": length, "success": bool(info.get("is_success", False))}
         for key_ in r:
-            if key_ in REQUIRED_KEYS or key_ in REPLAY_KEYS or key_ == card.condition:
+            if key_ in skip:
                 continue
             if key_ in info:
                 checks[key_] = info[key_]

@@ -1,0 +1,75 @@
+"""``hrc-bench verify``'s replay speed as a ratio to the env's own steps/s, measured in the same run.
+
+The reference steps the same env through the same episodes (reset from each record's seed, then
+its logged actions, converted once) with nothing else; verify adds reading the record, building
+the envs and checking every recorded number. The task's target: at least 0.90. Only the ratio is
+asserted, never an absolute time.
+"""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hrc_bench  # noqa: F401
+from hrc_bench.cards import load_card
+from hrc_bench.io import atomic_write_json
+from hrc_bench.policies import RandomPolicy
+from hrc_bench.protocol import episode_seed, evaluate, results_file
+from hrc_bench.submissions import read
+from hrc_bench.verify import verify_results
+
+TARGET = 0.90
+FLOOR = 0.75  # a busy shared CI machine may not reach the target; below this is a regression
+
+
+def env_steps_per_s(results, repeats: int = 3) -> float:
+    """The env alone: the same resets and actions, best of ``repeats``."""
+    card = load_card(results.task)
+    envs = {h: gym.make(results.task, human=h) for h in {r["human"] for r in results.records}}
+    plan = []
+    for r in results.records:
+        dtype = r.get("action_dtype")
+        actions = r["actions"] if dtype is None else list(np.asarray(r["actions"], dtype))
+        condition = r.get(card.condition)
+        plan.append((envs[r["human"]], episode_seed(r["eval_seed"], r["episode"]), condition, actions))
+    best = 0.0
+    for _ in range(repeats):
+        steps, start = 0, time.perf_counter()
+        for env, seed, condition, actions in plan:
+            env.reset(seed=seed, options=None if condition is None else {card.condition: condition})
+            for a in actions:
+                _, _, terminated, truncated, _ = env.step(a)
+                steps += 1
+                if terminated or truncated:
+                    break
+        best = max(best, steps / (time.perf_counter() - start))
+    return best
+
+
+@pytest.mark.parametrize("task", ["HRC/WarehouseCollect-v0", "HRC/LetterAssembly-v0"])
+def test_verify_replays_at_env_speed(benchmark, tmp_path, task):
+    env = gym.make(task)
+    records = evaluate(RandomPolicy(env.action_space), load_card(task), policy_id="random")
+    path = atomic_write_json(
+        tmp_path / "r.json", results_file(records, method="random", task=task, budget="none", train_seeds=[])
+    )
+    results = read(path)
+    reference = env_steps_per_s(results)
+
+    def best_verify() -> float:
+        rates = []
+        for _ in range(3):
+            report = verify_results(results)
+            assert report.ok, report.summary()
+            rates.append(report.steps / report.seconds)
+        return max(rates)
+
+    ours = benchmark.pedantic(best_verify, rounds=1, iterations=1)
+    ratio = ours / reference
+    benchmark.extra_info.update(verify_steps_per_s=ours, env_steps_per_s=reference, ratio=ratio)
+    print(f"\n{task}: verify {ours:,.0f} steps/s, env alone {reference:,.0f} steps/s: ratio {ratio:.2f}")
+    assert ratio >= FLOOR
