@@ -81,6 +81,8 @@ class TaskCard:
     """Its values, each evaluated equally often (``None``: ``kwargs[condition + "s"]`` if any)."""
     eval_humans: tuple[str, ...] | None = None
     """Who is present in evaluation episodes (``None``: the held-out test profiles)."""
+    suite_entries: dict[str, str] = field(default_factory=dict)
+    """``[suite] entries``: method name -> the entry it counts under in the suite-wide table."""
 
     @property
     def version(self) -> int:
@@ -106,6 +108,15 @@ class TaskCard:
                 f"unknown budget {name!r} for {self.id}; the task card has {sorted(self.budgets)}"
             )
         return self.budgets[name]
+
+
+def _suite_entries(table: Any, where: str) -> dict[str, str]:
+    entries = table.get("entries", {}) if isinstance(table, dict) else None
+    if not isinstance(entries, dict) or not all(
+        isinstance(k, str) and isinstance(v, str) and v for k, v in entries.items()
+    ):
+        raise CardError(f"{where}: entries must be a table of method name = suite entry name (strings)")
+    return dict(entries)
 
 
 def slug(task_id: str) -> str:
@@ -220,6 +231,7 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         condition=protocol.get("condition", "product"),
         conditions=tuple(_get(protocol, "conditions", list, where_p)) if "conditions" in protocol else None,
         eval_humans=_str_list(protocol, "eval_humans", where_p) if "eval_humans" in protocol else None,
+        suite_entries=_suite_entries(data.get("suite", {}), f"{path} [suite]"),
     )
     if set(card.train_seeds) & set(card.eval_seeds):
         raise CardError(

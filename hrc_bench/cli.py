@@ -236,7 +236,7 @@ def cmd_verify(args: argparse.Namespace) -> None:
 
         def progress(i: int, n: int, name: str = Path(path).name, bars: list[Any] = bars) -> None:
             if not bars:
-                bars.append(tqdm(total=n, desc=f"verify {name}", unit="ep", leave=False))
+                bars.append(tqdm(total=n, desc=f"verify {name}", unit="ep", leave=False, disable=None))
             bars[0].update(i + 1 - bars[0].n)
 
         report = verify_results(path, progress=progress)

@@ -54,10 +54,15 @@ Scores = Mapping[str, np.ndarray]
 # -- runs and entries --------------------------------------------------------------------------------
 
 
-def entry_name(results: Results) -> str:
-    """The suite entry of a results file: ``submission.suite`` if set, else ``meta.method``."""
+def entry_name(results: Results, card: TaskCard | None = None) -> str:
+    """The suite entry of a results file: ``submission.suite`` if set, else the task card's
+    ``[suite] entries`` name for its method (the reference baselines, random, expert), else
+    ``meta.method``."""
     suite = (results.submission or {}).get("suite")
-    return suite if isinstance(suite, str) and suite else results.meta["method"]
+    if isinstance(suite, str) and suite:
+        return suite
+    method = results.meta["method"]
+    return card.suite_entries.get(method, method) if card is not None else method
 
 
 def _policies(results: Results) -> list[str]:
@@ -125,7 +130,7 @@ def suite_scores(
         for results in files_by_task[task]:
             policies = _policies(results)
             for policy in policies:
-                key = (_label(entry_name(results), policy, policies), results.meta["budget"])
+                key = (_label(entry_name(results, cards[task]), policy, policies), results.meta["budget"])
                 if (*key, task) in source:
                     raise ValueError(
                         f"{results.path}: entry {key[0]!r} at budget {key[1]!r} on {task} is already given by "

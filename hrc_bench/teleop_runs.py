@@ -18,10 +18,12 @@ and keeps only the last step's ``info``, while the modes are env kwargs (the env
 options, so they cannot be the card's condition) and the study's agent weight is a mean over
 the episode. :func:`evaluate_mode` runs the protocol's own episode plan
 (:func:`hrc_bench.protocol.episodes`) and writes records of the same shape, with ``control``
-and these metrics per episode: ``success``, ``operation_time`` (s), ``agent_weight`` (the mean
-over the episode's steps), ``dtw_score`` (the operator's commands against the expert guidance
+and these metrics per episode: ``success``, ``operation_time`` (s), ``mean_agent_weight`` (the
+agent's weight averaged over the episode's steps, from the env's info), ``dtw_score`` (the operator's commands against the expert guidance
 from the same reset seed, :func:`hrc_bench.dtw.training_score`; ``None`` without an operator)
-and ``operator_effort`` (m of operator commands).
+and ``operator_effort`` (m of operator commands), plus the action log and ``env_kwargs``
+(``control``) that ``hrc-bench verify`` replays; ``dtw_score`` is computed outside the env, so
+verify reports it as not replayable.
 
 A run writes under ``OUT/tqc_her/<task>/<budget>/``: ``seed<k>/config.json`` (resolved
 hyperparameters, budget, the exact command, the commit), ``seed<k>/checkpoint/`` (model, HER
@@ -49,7 +51,7 @@ import numpy as np
 from hrc_bench.cards import CardError, TaskCard, load_card, slug
 from hrc_bench.dtw import training_score
 from hrc_bench.io import atomic_write_json, atomic_write_text
-from hrc_bench.protocol import _git_commit, episodes, eval_humans, results_file, sb3_policy
+from hrc_bench.protocol import _git_commit, action_log, episodes, eval_humans, results_file, sb3_policy
 from hrc_bench.runs import load_hyperparams, save_checkpoint
 
 ALGO = "tqc_her"
@@ -300,8 +302,12 @@ def _rollout(env: gym.Env, policy: Any, seed: int) -> tuple[float, int, dict[str
     weights: list[float] = []
     operator: list[list[float]] = []
     fused: list[list[float]] = [list(START)]
+    actions: list[Any] = []
     while True:
-        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        action = policy(obs)
+        a = np.asarray(action)
+        actions.append(int(a) if a.ndim == 0 and a.dtype.kind in "iub" else a.copy())
+        obs, reward, terminated, truncated, info = env.step(action)
         ret += float(reward)
         length += 1
         weights.append(float(info["agent_weight"]))
@@ -309,7 +315,7 @@ def _rollout(env: gym.Env, policy: Any, seed: int) -> tuple[float, int, dict[str
             operator.append(info["operator_command"])
         fused.append(info["fused_command"])
         if terminated or truncated:
-            return ret, length, info, {"weights": weights, "operator": operator, "fused": fused}
+            return ret, length, info, {"weights": weights, "operator": operator, "fused": fused, "actions": actions}
 
 
 def guidance_trajectory(
@@ -378,9 +384,11 @@ def evaluate_mode(
                 "length": length,
                 "success": bool(info["is_success"]),
                 "operation_time": float(info["operation_time"]),
-                "agent_weight": round(float(np.mean(series["weights"])), 6),
+                "mean_agent_weight": float(info["mean_agent_weight"]),
                 "dtw_score": dtw,
-                "operator_effort": round(float(info["operator_effort"]), 6),
+                "operator_effort": float(info["operator_effort"]),
+                "env_kwargs": {"control": control},
+                **action_log(series["actions"]),
             }
         )
     for env in [*envs.values(), *([] if guide_env is None else [guide_env])]:
@@ -564,6 +572,6 @@ def train_and_evaluate(
         print(
             f"{env_id} [{budget}] {mode:<11}: success {_rate(records, 'success'):.1%}, operation time of "
             f"successes {np.mean(ok) if ok else float('nan'):.1f} s, agent weight "
-            f"{_rate(records, 'agent_weight'):.2f} ({len(records)} episodes)"
+            f"{_rate(records, 'mean_agent_weight'):.2f} ({len(records)} episodes)"
         )
     return paths

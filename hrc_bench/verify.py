@@ -153,8 +153,12 @@ def verify_results(
         if not over:
             report.mismatches.append(f"{where}: the episode is not over after its {length} logged actions")
         checks = {"return": ret, "length": length, "success": bool(info.get("is_success", False))}
+        kwargs = r.get("env_kwargs") or {}
         for key_ in r:
             if key_ in skip:
+                continue
+            if key_ in kwargs:  # an env argument the replay was made with, e.g. TeleopAssist's control
+                checks[key_] = kwargs[key_]
                 continue
             if key_ in info:
                 checks[key_] = info[key_]

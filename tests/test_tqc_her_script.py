@@ -45,13 +45,13 @@ def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_
         assert len(results.records) == 12  # 3 eval seeds x 4 test partners x 1 episode (smoke)
         assert {r["control"] for r in results.records} == {CONTROLS[stem]}
         for r in results.records:
-            assert 0 < r["operation_time"] <= 13.0 and 0.0 <= r["agent_weight"] <= 1.0
+            assert 0 < r["operation_time"] <= 13.0 and 0.0 <= r["mean_agent_weight"] <= 1.0
             assert (r["dtw_score"] is None) == (stem == "tqc_her_agent")
             assert r["dtw_score"] is None or 0.0 <= r["dtw_score"] <= 100.0
     agent = load_results(submissions / "tqc_her_agent_teleop_assist_smoke.json")
-    assert {r["agent_weight"] for r in agent.records} == {1.0} and agent.meta["train_seeds"] == [0]
+    assert {r["mean_agent_weight"] for r in agent.records} == {1.0} and agent.meta["train_seeds"] == [0]
     human = load_results(submissions / "human_teleop_assist_smoke.json")
-    assert {r["agent_weight"] for r in human.records} == {0.0} and human.records[0]["train_seed"] is None
+    assert {r["mean_agent_weight"] for r in human.records} == {0.0} and human.records[0]["train_seed"] is None
     # The leaderboard accepts them under the card's protocol (eval seeds, held-out partners).
     assert build_leaderboard(submissions, tmp_path / "leaderboard")
     run_dir = tmp_path / "tqc_her" / "teleop_assist" / "smoke" / "seed0"

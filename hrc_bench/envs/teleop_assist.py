@@ -203,7 +203,8 @@ class TeleopAssistEnv(gym.Env):
     The gripper command is fused with the same weights. ``info``: ``fused_command`` (m),
     ``operator_command`` and ``agent_command`` (the second partner's in human_human; ``None``
     when absent), ``G1`` and ``G2`` ((position, velocity) gains), ``agent_weight``
-    (``G2[0] / (G1[0] + G2[0])``: 1 in agent, 0 in human), ``operator_effort`` (path length
+    (``G2[0] / (G1[0] + G2[0])``: 1 in agent, 0 in human), ``mean_agent_weight`` (its mean over
+    the episode's steps so far: the study's "average weights"), ``operator_effort`` (path length
     of the operator's commands so far, m), ``distance`` (achieved to desired goal, m).
 
     ## Physics
@@ -356,6 +357,7 @@ class TeleopAssistEnv(gym.Env):
         self._goal = START
         self._vel = (0.0, 0.0, 0.0)
         self._steps = 0
+        self._weight_sum = 0.0
         self._success_time: float | None = None
         self._agent_cmd: tuple[float, float, float] | None = None
         self._operator_cmd: tuple[float, float, float] | None = None
@@ -405,6 +407,7 @@ class TeleopAssistEnv(gym.Env):
             "fused_command": list(START),
             "operator_effort": 0.0,
             "agent_weight": self._weight,
+            "mean_agent_weight": self._weight,
         }
         return obs, info
 
@@ -448,6 +451,7 @@ class TeleopAssistEnv(gym.Env):
                 weight = r1 / (r1 + r2)  # = G2[0] / (G1[0] + G2[0])
                 g_cmd = weight * agent_grip + (1.0 - weight) * p1[3]
         self._cmd, self._weight = cmd, weight
+        self._weight_sum += weight
         self._write_mocap(cmd)
         if not self._reach and g_cmd != self._grip_cmd:
             self._grip_cmd = g_cmd
@@ -499,6 +503,7 @@ class TeleopAssistEnv(gym.Env):
             "G1": [g1[0], g1[1]],
             "G2": [g2[0], g2[1]],
             "agent_weight": weight,
+            "mean_agent_weight": self._weight_sum / self._steps,
             "operator_effort": partners[0].path_length if partners else 0.0,
             "human": human,
         }
