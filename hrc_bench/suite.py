@@ -62,7 +62,7 @@ def entry_name(results: Results, card: TaskCard | None = None) -> str:
     if isinstance(suite, str) and suite:
         return suite
     method = results.meta["method"]
-    return card.suite_entries.get(method, method) if card is not None else method
+    return getattr(card, "suite_entries", {}).get(method, method)
 
 
 def _policies(results: Results) -> list[str]:
@@ -366,11 +366,10 @@ def human_metrics(card: TaskCard) -> list[str]:
 
 
 def training_humans(results: Results, card: TaskCard) -> str:
-    """Who a method trained with: as its file states, else the card's train profiles, "-" if untrained.
+    """Who a method trained with, as its file states; "not recorded" if it does not, "-" if untrained.
 
     Read from ``meta.hyperparameters`` ``human`` or ``train_humans``, else from the ``helper``
-    of each run in ``training.runs`` ("none" if all are null); a trained file that says none of
-    these gets the card's train profiles, marked "(card)": the protocol's, not a recorded fact.
+    of each run in ``training.runs`` ("none" if all are null).
     """
     hp = results.meta.get("hyperparameters", {})
     if isinstance(hp.get("train_humans"), list):
@@ -384,7 +383,7 @@ def training_humans(results: Results, card: TaskCard) -> str:
         return ", ".join(named) or "none"
     if all(r["train_seed"] is None for r in results.records):
         return "-"
-    return ", ".join(card.humans_for(results.task)[0]) + " (card)"
+    return "not recorded"
 
 
 def cross_partner(files: Sequence[Results], card: TaskCard) -> tuple[list[str], list[list[str]]]:

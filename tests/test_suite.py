@@ -226,7 +226,7 @@ def test_cross_partner_worst_case_and_human_metrics() -> None:
         "0.60",
         "0.80",
         "0.60 (hasty)",
-        "trainer-1, trainer-2 (card)",
+        "not recorded",
         "1.00",
         "2.00",
         "1.00",
@@ -261,7 +261,8 @@ def test_real_submissions() -> None:
     assert rows and all(math.isfinite(v) for r in rows for v in (r.iqm, *r.iqm_ci, r.mean, *r.mean_ci))
     assert all(r.iqm_ci[0] <= r.iqm + 1e-12 and r.iqm <= r.iqm_ci[1] + 1e-12 for r in rows)
     # A task's normalised IQM is the leaderboard's normalised IQM of that file.
-    dqfd = next(r for r in rows if r.entry == "DQfD")
+    dqfd = next(r for r in rows if r.entry == cards["HRC/LetterAssembly-v0"].suite_entries["DQfD"])
+    assert dqfd.complete  # the card's [suite] entries gather the reference baselines of every task
     task = "HRC/LetterAssembly-v0"
     (summary,) = summarize(next(f for f in files[task] if f.meta["method"] == "DQfD").records, cards[task])
     assert dqfd.task_iqm[task] == pytest.approx(summary.normalized_iqm)
