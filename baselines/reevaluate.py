@@ -124,7 +124,9 @@ def reevaluate(path: Path, runs: Path) -> Path:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("files", nargs="+", type=Path)
-    parser.add_argument("--runs", type=Path, default=Path("runs/full"), help="the run folder (baselines' --out)")
+    parser.add_argument(
+        "--runs", type=Path, default=Path("runs/full"), help="the run folder (baselines' --out)"
+    )
     args = parser.parse_args(argv)
     for path in args.files:
         print(f"{path}:")

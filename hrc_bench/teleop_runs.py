@@ -315,7 +315,12 @@ def _rollout(env: gym.Env, policy: Any, seed: int) -> tuple[float, int, dict[str
             operator.append(info["operator_command"])
         fused.append(info["fused_command"])
         if terminated or truncated:
-            return ret, length, info, {"weights": weights, "operator": operator, "fused": fused, "actions": actions}
+            return (
+                ret,
+                length,
+                info,
+                {"weights": weights, "operator": operator, "fused": fused, "actions": actions},
+            )
 
 
 def guidance_trajectory(
