@@ -140,6 +140,8 @@ def verify_results(
         keys.append(key)
     seeds = [episode_seed(r["eval_seed"], r["episode"]) for r in results.records]
     skip = {*REQUIRED_KEYS, *REPLAY_KEYS, card.condition}
+    metric_keys: dict[tuple[str, ...], list[str]] = {}  # records share their keys: sort them out once
+    primary = card.primary_metric
     start = time.perf_counter()
     for i, r in enumerate(results.records):
         if progress is not None:
@@ -149,30 +151,35 @@ def verify_results(
             continue
         ret, length, info, over = replay(envs[keys[i]], r, card, seeds[i])
         report.steps += length
-        where = f"records[{i}] (eval_seed {r['eval_seed']}, human {r['human']!r}, episode {r['episode']})"
+        bad: list[str] = []
         if not over:
-            report.mismatches.append(f"{where}: the episode is not over after its {length} logged actions")
-        checks = {"return": ret, "length": length, "success": bool(info.get("is_success", False))}
+            bad.append(f"the episode is not over after its {length} logged actions")
+        if not (ret == r["return"] or _same(r["return"], ret)):
+            bad.append(f"return is {r['return']!r} in the file but {ret!r} on replay")
+        if length != r["length"]:
+            bad.append(f"length is {r['length']!r} in the file but {length!r} on replay")
+        success = bool(info.get("is_success", False))
+        if success is not r["success"]:
+            bad.append(f"success is {r['success']!r} in the file but {success!r} on replay")
+        names = metric_keys.get(tuple(r))
+        if names is None:
+            names = metric_keys[tuple(r)] = [k for k in r if k not in skip]
         kwargs = r.get("env_kwargs") or {}
-        for key_ in r:
-            if key_ in skip:
-                continue
+        for key_ in names:
             if key_ in kwargs:  # an env argument the replay was made with, e.g. TeleopAssist's control
-                checks[key_] = kwargs[key_]
-                continue
-            if key_ in info:
-                checks[key_] = info[key_]
+                value = kwargs[key_]
+            elif key_ in info:
+                value = info[key_]
             else:
                 report.unchecked.add(key_)
-        if card.primary_metric in report.unchecked:
-            report.mismatches.append(
-                f"{where}: the primary metric {card.primary_metric!r} is not in the env's info"
-            )
-        for key_, value in checks.items():
+                if key_ == primary:
+                    bad.append(f"the primary metric {primary!r} is not in the env's info")
+                continue
             if not _same(r[key_], value):
-                report.mismatches.append(
-                    f"{where}: {key_} is {r[key_]!r} in the file but {value!r} on replay"
-                )
+                bad.append(f"{key_} is {r[key_]!r} in the file but {value!r} on replay")
+        if bad:
+            where = f"records[{i}] (eval_seed {r['eval_seed']}, human {r['human']!r}, episode {r['episode']})"
+            report.mismatches += [f"{where}: {b}" for b in bad]
     report.seconds = time.perf_counter() - start
     for env in envs.values():
         env.close()

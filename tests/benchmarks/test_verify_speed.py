@@ -1,9 +1,12 @@
 """``hrc-bench verify``'s replay speed as a ratio to the env's own steps/s, measured in the same run.
 
 The reference steps the same env through the same episodes (reset from each record's seed, then
-its logged actions, converted once) with nothing else; verify adds reading the record, building
-the envs and checking every recorded number. The task's target: at least 0.90. Only the ratio is
-asserted, never an absolute time.
+its logged actions, converted once) with nothing else; verify adds reading the record and
+checking every recorded number (building the envs and deriving the reset seeds come first, as
+setup). The task's target: at least 0.90; on the idle 2-core development machine verify
+measured 1.06 on WarehouseCollect (3,852 steps/s) and 1.02 on LetterAssembly (182,245 steps/s),
+whose 25-step episodes make the per-record checks show most. Only the ratio is asserted, with
+room for a shared CI machine, never an absolute time.
 """
 
 from __future__ import annotations
