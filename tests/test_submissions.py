@@ -322,3 +322,15 @@ def first_action(obs: Any) -> int:
 def test_package_is_what_results_record():
     assert json.loads(json.dumps(hrc_bench.__version__)) == hrc_bench.__version__
     assert np.isfinite(submissions.MAX_BYTES)
+
+
+PUBLISHED = sorted((Path(__file__).resolve().parent.parent / "leaderboards" / "submissions").glob("*.json"))
+
+
+@pytest.mark.parametrize("path", PUBLISHED, ids=[p.stem for p in PUBLISHED])
+def test_every_published_row_validates_and_replays(path):
+    """What CI runs on submissions: `hrc-bench validate`, then `verify` against the file's stamp."""
+    validate(path)
+    report = verify_results(path)
+    assert report.ok, report.summary()
+    assert is_verified(path), f"{path.name}: its stamp in leaderboards/verified/ is missing or stale"
