@@ -30,7 +30,15 @@ import numpy as np
 
 from hrc_bench.cards import CardError, TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_text
-from hrc_bench.scoring import REQUIRED_KEYS, Summary, anchors, render_table, summarize, table_rows
+from hrc_bench.scoring import (
+    REQUIRED_KEYS,
+    Summary,
+    _numeric_column,
+    anchors,
+    render_table,
+    summarize,
+    table_rows,
+)
 
 SCHEMA = "hrc-bench/results/1"
 BUDGETS = ("smoke", "full", "none")
@@ -553,14 +561,8 @@ def _html_table(
     prefix = _relative(submissions_dir, out_dir)
     links = [f"{prefix}/{s.source}" if prefix else None for s in summaries]
     columns = list(zip(*rows, strict=True)) if rows else []
-    numeric = [bool(rows) and _numeric_cells(c) for c in columns] or None
+    numeric = [bool(rows) and _numeric_column(c) for c in columns] or None
     return Table(title, [*header, "submission"], rows, numeric=numeric, links=links)
-
-
-def _numeric_cells(cells: Sequence[str]) -> bool:
-    from hrc_bench.scoring import _numeric_column
-
-    return _numeric_column(cells)
 
 
 def _relative(target: Path, start: Path) -> str | None:
@@ -637,7 +639,7 @@ def build_leaderboard(
                 "Across partners",
                 header,
                 cross,
-                numeric=[bool(cross) and _numeric_cells(c) for c in zip(*cross, strict=True)] or None,
+                numeric=[bool(cross) and _numeric_column(c) for c in zip(*cross, strict=True)] or None,
                 note=CROSS_NOTE,
             ),
         ]
@@ -682,7 +684,7 @@ def build_leaderboard(
                     "Suite-wide score",
                     s_header,
                     s_rows,
-                    numeric=[_numeric_cells(c) for c in zip(*s_rows, strict=True)] if s_rows else None,
+                    numeric=[_numeric_column(c) for c in zip(*s_rows, strict=True)] if s_rows else None,
                 ),
                 Table("Probability of improvement, P(row > column)", p_header, p_rows),
             ],

@@ -120,8 +120,7 @@ def run_episode(env: gym.Env, policy: Any, seed: int, options: dict[str, Any] | 
     ep = Episode(0.0, 0, info, [], [obs], [], [], [])
     while True:
         action = policy(obs, env=env.unwrapped) if privileged else policy(obs)
-        a = np.asarray(action)
-        ep.actions.append(int(a) if a.ndim == 0 and a.dtype.kind in "iub" else a.copy())
+        ep.actions.append(logged(action))
         obs, reward, terminated, truncated, ep.info = env.step(action)
         ep.observations.append(obs)
         ep.rewards.append(float(reward))
@@ -186,6 +185,12 @@ def evaluate(
     for env in envs.values():
         env.close()
     return records
+
+
+def logged(action: Any) -> Any:
+    """An action as an episode keeps it: an int for a discrete action, else a copy of the array."""
+    a = np.asarray(action)
+    return int(a) if a.ndim == 0 and a.dtype.kind in "iub" else a.copy()
 
 
 def action_log(actions: list[Any]) -> dict[str, Any]:

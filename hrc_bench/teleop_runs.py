@@ -51,7 +51,15 @@ import numpy as np
 from hrc_bench.cards import CardError, TaskCard, load_card, slug
 from hrc_bench.dtw import training_score
 from hrc_bench.io import atomic_write_json, atomic_write_text
-from hrc_bench.protocol import _git_commit, action_log, episodes, eval_humans, results_file, sb3_policy
+from hrc_bench.protocol import (
+    _git_commit,
+    action_log,
+    episodes,
+    eval_humans,
+    logged,
+    results_file,
+    sb3_policy,
+)
 from hrc_bench.runs import load_hyperparams, save_checkpoint
 
 ALGO = "tqc_her"
@@ -305,8 +313,7 @@ def _rollout(env: gym.Env, policy: Any, seed: int) -> tuple[float, int, dict[str
     actions: list[Any] = []
     while True:
         action = policy(obs)
-        a = np.asarray(action)
-        actions.append(int(a) if a.ndim == 0 and a.dtype.kind in "iub" else a.copy())
+        actions.append(logged(action))
         obs, reward, terminated, truncated, info = env.step(action)
         ret += float(reward)
         length += 1
