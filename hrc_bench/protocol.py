@@ -162,21 +162,17 @@ def evaluate(
             envs[ep.human] = gym.make(env_id, human=ep.human)
         options = None if ep.product is None else {card.condition: ep.product}
         episode = run_episode(envs[ep.human], policy, ep.reset_seed, options)
-        ret, length, info = episode.ret, episode.length, episode.info
-        record: dict[str, Any] = {
-            "task": env_id,
-            "task_version": card.version,
-            "protocol_revision": card.revision,
-            "policy": policy_id,
-            "train_seed": train_seed,
-            "eval_seed": ep.eval_seed,
-            "human": ep.human,
-            "episode": ep.episode,
-            card.condition: ep.product,
-            "return": ret,
-            "length": length,
-            "success": bool(info.get("is_success", False)),
-        }
+        info = episode.info
+        record = episode_record(
+            card,
+            env_id,
+            ep,
+            policy_id,
+            train_seed,
+            episode.ret,
+            episode.length,
+            info.get("is_success", False),
+        )
         for metric in (card.primary_metric, *card.secondary_metrics):
             if metric not in record and metric in info:
                 record[metric] = info[metric]
@@ -185,6 +181,33 @@ def evaluate(
     for env in envs.values():
         env.close()
     return records
+
+
+def episode_record(
+    card: TaskCard,
+    env_id: str,
+    ep: EvalEpisode,
+    policy_id: str,
+    train_seed: int | None,
+    ret: float,
+    length: int,
+    success: Any,
+) -> dict[str, Any]:
+    """The keys every episode record has (``scoring.REQUIRED_KEYS`` and the condition); metrics follow."""
+    return {
+        "task": env_id,
+        "task_version": card.version,
+        "protocol_revision": card.revision,
+        "policy": policy_id,
+        "train_seed": train_seed,
+        "eval_seed": ep.eval_seed,
+        "human": ep.human,
+        "episode": ep.episode,
+        card.condition: ep.product,
+        "return": ret,
+        "length": length,
+        "success": bool(success),
+    }
 
 
 def logged(action: Any) -> Any:

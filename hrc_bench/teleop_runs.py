@@ -54,6 +54,7 @@ from hrc_bench.io import atomic_write_json, atomic_write_text
 from hrc_bench.protocol import (
     _git_commit,
     action_log,
+    episode_record,
     episodes,
     eval_humans,
     logged,
@@ -381,20 +382,9 @@ def evaluate_mode(
                 cache[ep.reset_seed] = guidance_trajectory(env_id, ep.reset_seed, env=guide_env)
             dtw = round(training_score([START, *series["operator"]], cache[ep.reset_seed]), 6)
         records.append(
-            {
-                "task": env_id,
-                "task_version": card.version,
-                "protocol_revision": card.revision,
-                "policy": policy_id,
-                "train_seed": train_seed,
-                "eval_seed": ep.eval_seed,
-                "human": ep.human,
-                "episode": ep.episode,
-                card.condition: ep.product,
+            episode_record(card, env_id, ep, policy_id, train_seed, ret, length, info["is_success"])
+            | {
                 "control": control,
-                "return": ret,
-                "length": length,
-                "success": bool(info["is_success"]),
                 "operation_time": float(info["operation_time"]),
                 "mean_agent_weight": float(info["mean_agent_weight"]),
                 "dtw_score": dtw,
