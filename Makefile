@@ -62,6 +62,7 @@ full: setup
 	$(BIN)/python baselines/cql_sac.py --algo bc --task $(COBOT) --dataset mixed --seeds $(SEEDS) --budget full --out runs/full --publish
 	$(BIN)/python baselines/anchors.py --task $(COBOT) --out runs/full --publish
 	$(BIN)/python baselines/tqc_her.py --task $(TELEOP) --mode reach --seeds $(SEEDS) --budget full --out runs/full --publish
+	$(BIN)/python baselines/tqc_her.py --task $(TELEOP) --mode pick_and_place --references-only --budget full --out runs/full --publish
 	$(BIN)/hrc-bench leaderboard build --print
 	$(BIN)/python baselines/plot_letter_assembly.py --runs runs/full --out docs/letter_assembly_training.png
 	$(BIN)/python baselines/plot_warehouse_collect.py --runs runs/full --out docs/warehouse_collect_training.png

@@ -1,7 +1,7 @@
 """Train TQC + HER alone on HRC/TeleopAssist-v0, evaluate it beside the held-out operators, and the references.
 
     python baselines/tqc_her.py --task HRC/TeleopAssist-v0 --mode reach|pick_and_place --seeds 0-4
-        [--budget smoke|full] [--out DIR] [--publish]
+        [--budget smoke|full] [--out DIR] [--publish] [--references-only]
 
 Trains sb3-contrib's TQC with SB3's HerReplayBuffer (future strategy, 4 sampled goals) under
 control="agent" for the task card's budget, then evaluates each seed under the card's protocol
@@ -31,6 +31,11 @@ def main(argv: list[str] | None = None) -> int:
         help="the teleop task (default: the task id's; pick_and_place runs HRC/TeleopAssistPickPlace-v0)",
     )
     parser.add_argument("--seeds", default="0-4", help="train seeds, e.g. 0-4 or 0,2")
+    parser.add_argument(
+        "--references-only",
+        action="store_true",
+        help="train nothing: evaluate and write only the references (human_human, human, random)",
+    )
     add_run_arguments(parser)
     args = parser.parse_args(argv)
 
@@ -41,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         paths = train_and_evaluate(
             task=args.task,
             teleop_task=args.mode,
-            seeds=parse_seeds(args.seeds),
+            seeds=[] if args.references_only else parse_seeds(args.seeds),
             budget=args.budget,
             out=Path(args.out),
             progress=not args.no_progress,

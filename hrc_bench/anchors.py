@@ -20,24 +20,38 @@ from hrc_bench.protocol import evaluate
 ANCHORS = ("random", "expert")
 
 
-def measure_anchors(card: TaskCard) -> dict[str, float]:
-    """Mean primary metric of each anchor policy over the protocol's evaluation episodes."""
-    env = gym.make(card.id)
+def measure_anchors(card: TaskCard, env_id: str | None = None) -> dict[str, float]:
+    """Mean primary metric of each anchor policy over the protocol's evaluation episodes.
+
+    ``env_id``: the card's task (default) or one of its variants.
+    """
+    env_id = env_id or card.id
+    env = gym.make(env_id)
     values = {}
     for name in ANCHORS:
-        records = evaluate(builtin_policy(name, env), card, policy_id=f"builtin:{name}")
+        records = evaluate(builtin_policy(name, env), card, policy_id=f"builtin:{name}", env_id=env_id)
         values[name] = round(float(np.mean([r[card.primary_metric] for r in records])), 6)
     env.close()
     return values
 
 
-def write_anchors(card: TaskCard, values: dict[str, float]) -> None:
-    """Replace the ``random = ...`` and ``expert = ...`` lines of the card's [normalization] table."""
+def write_anchors(card: TaskCard, values: dict[str, float], env_id: str | None = None) -> None:
+    """Replace the ``random = ...`` and ``expert = ...`` lines of the card's [normalization] table.
+
+    For a variant (``env_id``), the ``[variants.normalization]`` table of its ``[[variants]]`` entry.
+    """
     path = Path(card.path)
     text = path.read_text(encoding="utf-8")
-    match = re.search(r"^\[normalization\]\n(.*?)(?=^\[|\Z)", text, flags=re.S | re.M)
-    if match is None:
-        raise CardError(f"{path}: has no [normalization] table to write the anchors into")
+    start, header = 0, r"\[normalization\]"
+    if env_id is not None and env_id != card.id:
+        entry = re.search(rf'^\[\[variants\]\]\nid = "{re.escape(env_id)}"', text, flags=re.M)
+        if entry is None:
+            raise CardError(f"{path}: has no [[variants]] entry whose first line is id = {env_id!r}")
+        start, header = entry.end(), r"\[variants\.normalization\]"
+    match = re.compile(rf"^{header}\n(.*?)(?=^\[|\Z)", flags=re.S | re.M).search(text, start)
+    if match is None or (start and re.search(r"^\[\[variants\]\]", text[start : match.start()], flags=re.M)):
+        where = "[normalization]" if not start else f"[variants.normalization] table for {env_id}"
+        raise CardError(f"{path}: has no {where} to write the anchors into")
     table = match.group(1)
     for name, value in values.items():
         table, n = re.subn(rf"^{name}\s*=.*$", f"{name} = {value}", table, flags=re.M)

@@ -44,6 +44,8 @@ class Variant:
     train_humans: tuple[str, ...] | None = None
     """Profiles for this variant (``None``: the task's); e.g. when its products differ."""
     test_humans: tuple[str, ...] | None = None
+    normalization: dict[str, Any] | None = None
+    """``[variants.normalization]``: this variant's anchors (``None``: the task's)."""
 
 
 @dataclass(frozen=True)
@@ -95,6 +97,13 @@ class TaskCard:
             if v.id == env_id:
                 return v.train_humans or self.train_humans, v.test_humans or self.test_humans
         return self.train_humans, self.test_humans
+
+    def normalization_for(self, env_id: str | None = None) -> dict[str, Any]:
+        """The normalization anchors of the task or of one of its variants (its own, if it has any)."""
+        for v in self.variants:
+            if v.id == env_id and v.normalization is not None:
+                return v.normalization
+        return self.normalization
 
     def evaluation_humans(self, env_id: str | None = None) -> tuple[str, ...]:
         """Who is present in evaluation episodes: ``eval_humans``, else the held-out test profiles."""
@@ -195,6 +204,7 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
                 v.get("summary", ""),
                 _str_list(vh, "train", f"{vw} humans") if "train" in vh else None,
                 _str_list(vh, "test", f"{vw} humans") if "test" in vh else None,
+                dict(_get(v, "normalization", dict, vw)) if "normalization" in v else None,
             )
         )
     where_p = f"{path} [protocol]"

@@ -339,11 +339,11 @@ def cmd_anchors(args: argparse.Namespace) -> None:
     from hrc_bench.cards import load_card
 
     card = load_card(args.task)
-    values = measure_anchors(card)
+    values = measure_anchors(card, args.task)
     for name, value in values.items():
-        print(f"{card.id} {name}: {value:.4f}")
+        print(f"{args.task} {name}: {value:.4f}")
     if args.write:
-        write_anchors(card, values)
+        write_anchors(card, values, args.task)
         print(f"wrote the anchors into {card.path}")
 
 

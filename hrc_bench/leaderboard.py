@@ -470,7 +470,7 @@ def _markdown(
     column: tuple[str, dict[str, str]] | None,
     verified: dict[str, bool] | None = None,
 ) -> str:
-    span = anchors(card)
+    span = anchors(card, task)
     norm = (
         f"0 = random policy ({span[0]:g}), 1 = expert ({span[1]:g})"
         if span

@@ -205,11 +205,15 @@ class Summary:
         return dict(self.group).get(key)
 
 
-def anchors(card: TaskCard | None) -> tuple[float, float] | None:
-    """The card's ``(random, expert)`` normalization scores, or None until both are measured numbers."""
+def anchors(card: TaskCard | None, task: str | None = None) -> tuple[float, float] | None:
+    """The card's ``(random, expert)`` normalization scores, or None until both are measured numbers.
+
+    ``task`` names the card's task or one of its variants (a variant may have anchors of its own).
+    """
     if card is None:
         return None
-    values: list[Any] = [card.normalization.get(k) for k in ("random", "expert")]
+    table = card.normalization_for(task)
+    values: list[Any] = [table.get(k) for k in ("random", "expert")]
     random, expert = values
     # Until measured, an anchor names the policy that will measure it (e.g. "uniform-random").
     if not all(
@@ -276,7 +280,7 @@ def _summarize_group(
         success_rate=float(np.mean(per_run("success"))),
         secondary=tuple((m, float(np.mean(per_run(m)))) for m in _secondary_names(records, card, primary)),
     )
-    span = anchors(card)
+    span = anchors(card, records[0]["task"])
     if span is None:
         return summary
     # Normalization is affine, so it commutes with the (symmetric) mean and IQM and maps CI ends.

@@ -93,9 +93,11 @@ def run_scores(results: Results, card: TaskCard, policy: str | None = None) -> n
     ``policy`` picks one policy of a file that holds several (``None``: the file must hold one).
     Raises ``ValueError`` if the card has no normalization anchors.
     """
-    span = anchors(card)
+    span = anchors(card, results.task)
     if span is None:
-        raise ValueError(f"{card.id} has no measured [normalization] anchors; its runs cannot be normalised")
+        raise ValueError(
+            f"{results.task} has no measured [normalization] anchors; its runs cannot be normalised"
+        )
     policies = _policies(results)
     if policy is None and len(policies) > 1:
         raise ValueError(f"{results.path} holds policies {policies}; pass policy= to score one of them")
@@ -108,7 +110,7 @@ def run_scores(results: Results, card: TaskCard, policy: str | None = None) -> n
 
 def suite_tasks(cards: Mapping[str, TaskCard]) -> tuple[list[str], list[str]]:
     """(scored, left out): the task ids with normalization anchors, and those without, sorted."""
-    scored = sorted(t for t, c in cards.items() if anchors(c) is not None)
+    scored = sorted(t for t, c in cards.items() if anchors(c, t) is not None)
     return scored, sorted(t for t in cards if t not in scored)
 
 

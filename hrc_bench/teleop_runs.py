@@ -533,7 +533,10 @@ def train_and_evaluate(
     publish: bool = False,
     override: dict[str, int] | None = None,
 ) -> list[Path]:
-    """Every seed and every reference; write and return the results files (one per mode)."""
+    """Every seed and every reference; write and return the results files (one per mode).
+
+    With no ``seeds`` only the references (human_human, human, random) are evaluated and written.
+    """
     from tqdm.auto import tqdm
 
     card, env_id, teleop_task = env_id_for(task, teleop_task)
@@ -550,7 +553,7 @@ def train_and_evaluate(
     }
     config = {**hp, "budget": values, "teleop_task": teleop_task}
     runs = {str(s["seed"]): {k: v for k, v in s.items() if k != "records"} for s in summaries}
-    trained = {m: [r for s in summaries for r in s["records"][m]] for m in ("human_agent", "agent")}
+    trained = {m: [r for s in summaries for r in s["records"][m]] for m in ("human_agent", "agent") if seeds}
     wall = sum(s["train_wall_time_s"] for s in summaries)
     paths = []
     for mode in (*trained, *REFERENCES):

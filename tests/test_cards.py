@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import tomllib
+from pathlib import Path
 
 import gymnasium as gym
 import pytest
@@ -89,3 +90,30 @@ def test_unknown_task_lists_known():
     with pytest.raises(CardError, match=r"unknown task 'HRC/Nope-v0'; known tasks: .*HRC/LetterAssembly-v0"):
         load_card("HRC/Nope-v0")
     assert load_card("HRC/LetterAssemblyAmbiguous-v0").id == "HRC/LetterAssembly-v0"
+
+
+def test_a_variant_has_its_own_anchors_or_the_tasks(tmp_path):
+    from dataclasses import replace
+
+    from hrc_bench.anchors import write_anchors
+    from hrc_bench.scoring import anchors
+
+    teleop = load_card("HRC/TeleopAssist-v0")
+    assert anchors(teleop, "HRC/TeleopAssist-v0") == (teleop.normalization["random"], 1.0)
+    assert anchors(teleop, "HRC/TeleopAssistPickPlace-v0") == (0.0, 1.0)  # measured on pick-and-place
+    station = load_card("HRC/StationAssist-v0")
+    assert station.normalization_for("HRC/StationAssistSmall-v0") is station.normalization  # inherited
+    # write_anchors writes a variant's into its own table, the task's stay
+    path = tmp_path / "teleop.toml"
+    path.write_text(Path(teleop.path).read_text())
+    card = replace(teleop, path=str(path))
+    write_anchors(card, {"random": 0.25, "expert": 0.75}, "HRC/TeleopAssistPickPlace-v0")
+    again = load_card_file(path)
+    assert again.normalization_for("HRC/TeleopAssistPickPlace-v0") == {"random": 0.25, "expert": 0.75}
+    assert again.normalization == teleop.normalization
+    with pytest.raises(CardError, match=r"no \[\[variants\]\] entry whose first line is id = 'HRC/Nope-v0'"):
+        write_anchors(card, {"random": 0.0}, "HRC/Nope-v0")
+    station_copy = tmp_path / "station.toml"
+    station_copy.write_text(Path(station.path).read_text())
+    with pytest.raises(CardError, match=r"no \[variants.normalization\] table for HRC/StationAssistSmall-v0"):
+        write_anchors(replace(station, path=str(station_copy)), {"random": 0.0}, "HRC/StationAssistSmall-v0")

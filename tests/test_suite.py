@@ -27,10 +27,12 @@ def card(
     secondary: tuple[str, ...] = (),
 ) -> Any:
     """The attributes of a TaskCard that the suite reads."""
+    table = {"random": random, "expert": expert}
     return SimpleNamespace(
         id=task,
         primary_metric="score",
-        normalization={"random": random, "expert": expert},
+        normalization=table,
+        normalization_for=lambda task_id=None: table,
         secondary_metrics=secondary,
         evaluation_humans=lambda task_id=None: humans,
         humans_for=lambda task_id: (("trainer-1", "trainer-2"), humans),
@@ -262,7 +264,15 @@ def test_real_submissions() -> None:
     assert all(r.iqm_ci[0] <= r.iqm + 1e-12 and r.iqm <= r.iqm_ci[1] + 1e-12 for r in rows)
     # A task's normalised IQM is the leaderboard's normalised IQM of that file.
     dqfd = next(r for r in rows if r.entry == cards["HRC/LetterAssembly-v0"].suite_entries["DQfD"])
-    assert dqfd.complete  # the card's [suite] entries gather the reference baselines of every task
+    # The card's [suite] entries gather the reference baselines of every task that has one
+    # (TeleopAssist's pick-and-place has only its references: its TQC + HER is not trained here).
+    baselines = {
+        t
+        for t, fs in files.items()
+        if any(cards[t].suite_entries.get(f.meta["method"]) == dqfd.entry for f in fs)
+    }
+    assert set(dqfd.tasks) == baselines and len(baselines) >= 4
+    assert dqfd.complete == (baselines == set(files))
     task = "HRC/LetterAssembly-v0"
     (summary,) = summarize(next(f for f in files[task] if f.meta["method"] == "DQfD").records, cards[task])
     assert dqfd.task_iqm[task] == pytest.approx(summary.normalized_iqm)

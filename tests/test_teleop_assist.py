@@ -263,9 +263,12 @@ def test_random_policy_is_far_from_the_expert():
     assert not any(run_episode(env, random, seed=s).info["is_success"] for s in range(3))
 
 
-def test_anchors_in_the_card_match_a_fresh_measurement():
+@pytest.mark.parametrize("env_id", [TASK, PICK])
+def test_anchors_in_the_card_match_a_fresh_measurement(env_id):
     card = load_card(TASK)
-    assert measure_anchors(card) == {k: card.normalization[k] for k in ("random", "expert")}
+    assert measure_anchors(card, env_id) == {
+        k: card.normalization_for(env_id)[k] for k in ("random", "expert")
+    }
 
 
 def test_her_replay_buffer_trains_without_an_adapter():

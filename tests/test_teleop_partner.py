@@ -173,3 +173,44 @@ def test_human_human_calibration_lands_near_the_study():
                 times.append(ep.info["operation_time"])
     assert 0.30 <= np.mean(success) <= 0.60
     assert 6.0 <= np.mean(times) <= 10.0
+
+
+def test_pick_and_place_judges_the_cube_against_the_gripper_up_close():
+    """Near the cube the misjudgement shrinks with the square of the distance; reaching keeps it whole."""
+    from hrc_bench.humans.teleop_partner import CLOSE_RANGE
+
+    profile = TeleopPartnerProfile(name="t", **STILL, overshoot=0.0)
+    cube = (0.0, 0.0, 0.025)
+
+    def aimed_y(task: str, distance: float) -> float:
+        """The y the first submovement ends at, with a 4 cm misjudgement in y, the gripper ``distance`` off in x."""
+        partner = TeleopPartner(profile, task)
+        partner.reset(np.random.default_rng(0), START)
+        partner.bias, partner._wait = [0.0, 0.04, 0.0], 0
+        partner.step((cube[0] - distance, cube[1], cube[2]), cube, cube)
+        assert partner._move is not None
+        return partner._move[1][1]
+
+    assert aimed_y("pick_and_place", CLOSE_RANGE / 2) == pytest.approx(0.04 * 0.25)
+    assert aimed_y("pick_and_place", CLOSE_RANGE / 4) == pytest.approx(0.04 / 16)
+    assert aimed_y("pick_and_place", 1.5 * CLOSE_RANGE) == pytest.approx(0.04)  # in full from CLOSE_RANGE on
+    assert aimed_y("reach", CLOSE_RANGE / 2) == pytest.approx(0.04)  # no such cue in free space
+
+
+def test_human_human_pick_and_place_calibration_lands_near_the_study():
+    """Two held-out novices complete pick-and-place a little more often than they reach (the study).
+
+    The full calibration (50 seeds per test profile) is in the partner's docstring: 52.5% success
+    in 23.0 +- 4.5 s (the study: 19.5 +- 2.8 s); here 12 seeds per profile, with room for their error.
+    """
+    card = load_card("HRC/TeleopAssist-v0")
+    success, times = [], []
+    for partner in card.test_humans:
+        env = gym.make("HRC/TeleopAssistPickPlace-v0", control="human_human", human=partner)
+        for i in range(12):
+            ep = run_episode(env, lambda obs: np.zeros(4, np.float32), seed=episode_seed(1000, i))
+            success.append(ep.info["is_success"])
+            if ep.info["is_success"]:
+                times.append(ep.info["operation_time"])
+    assert 0.35 <= np.mean(success) <= 0.75
+    assert 17.0 <= np.mean(times) <= 27.0

@@ -67,6 +67,29 @@ def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_
     assert second.stdout.splitlines()[:5] == first.stdout.splitlines()[:5]  # the same summaries
 
 
+def test_references_only_trains_nothing_and_writes_the_reference_modes(tmp_path):
+    result = run(
+        "--mode",
+        "pick_and_place",
+        "--references-only",
+        "--budget",
+        "smoke",
+        "--out",
+        str(tmp_path),
+        "--no-progress",
+    )
+    assert result.returncode == 0, result.stderr
+    written = sorted(p.name for p in (tmp_path / "submissions").iterdir())
+    assert written == sorted(
+        f"{stem}_teleop_assist_pick_place_smoke.json" for stem in ("human_human", "human", "random")
+    )
+    assert not (tmp_path / "tqc_her" / "teleop_assist_pick_place" / "smoke" / "seed0").exists()
+    human_human = load_results(tmp_path / "submissions" / "human_human_teleop_assist_pick_place_smoke.json")
+    assert {r["control"] for r in human_human.records} == {"human_human"} and len(human_human.records) == 12
+    assert all(0 < r["operation_time"] <= 30.0 for r in human_human.records)
+    assert any(r["success"] for r in human_human.records)  # the calibrated novices do complete it
+
+
 def test_a_killed_run_continues_from_its_checkpoint(tmp_path):
     from stable_baselines3.common.callbacks import BaseCallback
 

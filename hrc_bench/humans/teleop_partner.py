@@ -27,7 +27,10 @@ commands repeat the start position). Commands stay in the 30 x 30 x 20 cm worksp
 Pick-and-place runs the same submovements through sub-goals: above the cube (5 cm), down to
 it with the gripper open, close the gripper for ``grasp_time`` s, then carry to the target
 with it closed. When the partner sees the cube not come up with a lifted gripper, it opens
-and starts again from above the cube.
+and starts again from above the cube. Two things seen side by side are judged against each
+other: while the gripper goes to the cube, and while the held cube goes to the target cube,
+the misjudgement of where the sub-goal is shrinks with the square of their distance, in full
+from ``CLOSE_RANGE`` (17 cm) on. (Reaching a ball in free space has no such cue.)
 
 **Calibration** (reach). The held-out novices (``hesitant-novice``, ``shaky-novice``,
 ``hasty-novice``, ``lost-novice``; :data:`hrc_bench.humans.profiles.TELEOP_PARTNERS`) were
@@ -41,9 +44,17 @@ trials: counting failures at 13 s as its definition says, a 56% failure rate alo
 the mean at least 7.3 s (ours is 10.5 s). Alone (``control="human"``) they succeed in 36% (30,
 52, 40, 20%), in 7.5 +- 1.9 s; with the scripted expert guidance (``human_agent``) in 100%, in
 0.85 s, the agent's weight averaging 0.84 (the study: 96.0 +- 8.4%, more than 80% less time,
-weights 0.74 to 0.95). Pick-and-place is NOT calibrated: the same novices almost never
-complete it in ``human_human`` (1% over 20 episodes per profile; the study: 19.5 +- 2.8 s),
-their 10-20 cm misjudgement being too coarse for a 5 cm cube's grasp.
+weights 0.74 to 0.95).
+
+**Calibration** (pick-and-place, the same profiles; ``CLOSE_RANGE`` is the one parameter set
+for it). The study: human-human success "not affected by the task complexity and even a little
+higher than in the reaching task", in 19.5 +- 2.8 s. Over 50 episodes per profile (seeds as
+above) in ``human_human``: success 42%, 70%, 76%, 22% (mean 52.5%, against 46.5% reaching),
+successful episodes 26.2 +- 2.9, 22.1 +- 4.0, 21.4 +- 4.9, 25.1 +- 2.8 s (23.0 +- 4.5 s over
+all: 3.5 s slower than the study's, as these novices' speeds are set by the reaching
+calibration); alone (``human``) 51.5%, in 22.9 +- 4.4 s. Without the close-range judgement
+they completed 1% (their 10-20 cm misjudgement is too coarse for a 5 cm cube); a range of 15
+cm gives 46.5% in 22.8 s, 20 cm 61% in 22.5 s, 30 cm 77.5% in 20.4 s (20 episodes per profile).
 
 All randomness comes from the generator passed to :meth:`TeleopPartner.reset` (the env
 derives it from the reset seed on the human stream): the noise and tremor on one child
@@ -66,6 +77,9 @@ WORKSPACE = ((-0.15, 0.15), (-0.15, 0.15), (0.0, 0.20))
 """The workspace box (m, task frame: origin on the table at the workspace's centre, z up)."""
 HOVER = 0.05
 """Pick-and-place: height (m) above the cube of the approach sub-goal."""
+CLOSE_RANGE = 0.17
+"""Pick-and-place: within this distance (m) of the cube the partner's misjudgement of where it is
+shrinks in proportion (the gripper and the cube are seen side by side, with the fingers' shadow)."""
 NOISE_BLOCK = 320
 """Steps of noise drawn at a time (ahead of need)."""
 
@@ -241,6 +255,15 @@ class TeleopPartner:
             return
         tx, ty, tz = self._subgoal(ee, obj, goal)
         b = self.bias
+        if self.task == "pick_and_place":
+            # Two things seen side by side are judged against each other: the gripper and the cube
+            # (approach, descend), the held cube and the target cube (carry). The misjudgement
+            # shrinks with the square of their distance, in full from CLOSE_RANGE on.
+            a = obj if self.phase == "carry" else ee
+            c = goal if self.phase == "carry" else obj
+            dx, dy, dz = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+            k = min(1.0, (dx * dx + dy * dy + dz * dz) / (CLOSE_RANGE * CLOSE_RANGE))
+            b = [b[0] * k, b[1] * k, b[2] * k]
         ex, ey, ez = tx + b[0] - ee[0], ty + b[1] - ee[1], tz + b[2] - ee[2]
         if _sqrt(ex * ex + ey * ey + ez * ez) > p.tolerance:
             gain = float(self._plan_rng.normal(1.0 + p.overshoot, p.amplitude_sd))
