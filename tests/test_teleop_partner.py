@@ -156,21 +156,27 @@ def test_profile_errors_are_one_line():
         TeleopPartner(TeleopPartnerProfile(), task="stack")
 
 
+def human_human_episodes(env_id: str, seeds: int) -> tuple[list[bool], list[float]]:
+    """Success of each episode, and the operation time of the successful ones, of two held-out novices
+    of each test profile in ``control="human_human"`` (reset seeds ``episode_seed(1000, i)``)."""
+    success, times = [], []
+    for partner in load_card("HRC/TeleopAssist-v0").test_humans:
+        env = gym.make(env_id, control="human_human", human=partner)
+        for i in range(seeds):
+            ep = run_episode(env, lambda obs: np.zeros(4, np.float32), seed=episode_seed(1000, i))
+            success.append(ep.info["is_success"])
+            if ep.info["is_success"]:
+                times.append(ep.info["operation_time"])
+    return success, times
+
+
 def test_human_human_calibration_lands_near_the_study():
     """Two held-out novices per pair reach the ball about as often and as fast as the study's pairs.
 
     The study: 44.0 +- 27.2% success, 8.0 +- 3.5 s. The full calibration (50 seeds per test
     profile) is in the card; here 20 seeds per profile, with room for their sampling error.
     """
-    card = load_card("HRC/TeleopAssist-v0")
-    success, times = [], []
-    for partner in card.test_humans:
-        env = gym.make("HRC/TeleopAssist-v0", control="human_human", human=partner)
-        for i in range(20):
-            ep = run_episode(env, lambda obs: np.zeros(4, np.float32), seed=episode_seed(1000, i))
-            success.append(ep.info["is_success"])
-            if ep.info["is_success"]:
-                times.append(ep.info["operation_time"])
+    success, times = human_human_episodes("HRC/TeleopAssist-v0", 20)
     assert 0.30 <= np.mean(success) <= 0.60
     assert 6.0 <= np.mean(times) <= 10.0
 
@@ -203,14 +209,6 @@ def test_human_human_pick_and_place_calibration_lands_near_the_study():
     The full calibration (50 seeds per test profile) is in the partner's docstring: 52.5% success
     in 23.0 +- 4.5 s (the study: 19.5 +- 2.8 s); here 12 seeds per profile, with room for their error.
     """
-    card = load_card("HRC/TeleopAssist-v0")
-    success, times = [], []
-    for partner in card.test_humans:
-        env = gym.make("HRC/TeleopAssistPickPlace-v0", control="human_human", human=partner)
-        for i in range(12):
-            ep = run_episode(env, lambda obs: np.zeros(4, np.float32), seed=episode_seed(1000, i))
-            success.append(ep.info["is_success"])
-            if ep.info["is_success"]:
-                times.append(ep.info["operation_time"])
+    success, times = human_human_episodes("HRC/TeleopAssistPickPlace-v0", 12)
     assert 0.35 <= np.mean(success) <= 0.75
     assert 17.0 <= np.mean(times) <= 27.0
