@@ -79,7 +79,8 @@ def cmd_describe(args: argparse.Namespace) -> None:
     print(f"  action: {env.action_space}")
     print(f"  max_episode_steps: {card.max_episode_steps}")
     print(f"  kwargs: {json.dumps(env.spec.kwargs if env.spec else {})}")
-    print(f"  humans: train {list(card.train_humans)}, held-out test {list(card.test_humans)}")
+    train_humans, test_humans = card.humans_for(args.task)
+    print(f"  humans: train {list(train_humans)}, held-out test {list(test_humans)}")
     print(f"  setting: {card.setting}; primary metric {card.primary_metric} (max {card.primary_max})")
     print(
         f"  train seeds {list(card.train_seeds)}; eval seeds {list(card.eval_seeds)}; "
@@ -90,7 +91,7 @@ def cmd_describe(args: argparse.Namespace) -> None:
         print(f"  evaluated with humans {list(card.eval_humans)}")
     for name, budget in card.budgets.items():
         print(f"  budget {name}: {budget.values}")
-    print(f"  normalization: {card.normalization}")
+    print(f"  normalization: {card.normalization_for(args.task)}")
     print(f"  study's numbers: {card.reference}")
 
 

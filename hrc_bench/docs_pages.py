@@ -348,6 +348,15 @@ def _protocol(card: TaskCard) -> str:
             f"0 = random policy ({_value(span.get('random'))}), 1 = scripted expert ({_value(span.get('expert'))})",
         ],
     ]
+    for v in card.variants:  # a variant with anchors of its own
+        if v.normalization is not None:
+            own = v.normalization
+            rows.append(
+                [
+                    f"normalized score, `{v.id}`",
+                    f"0 = random policy ({_value(own.get('random'))}), 1 = scripted expert ({_value(own.get('expert'))})",
+                ]
+            )
     tiers = list(card.budgets)
     keys = sorted({k for b in card.budgets.values() for k in b.values})
     budgets = _table(

@@ -30,6 +30,8 @@ def test_list_and_describe(capsys):
     assert code == 0 and TASK in out and "HRC/LetterAssemblyAmbiguous-v0" in out
     code, out, _ = run(capsys, "describe", TASK)
     assert code == 0 and "Discrete(15)" in out and "mistake-0.1" in out
+    code, out, _ = run(capsys, "describe", "HRC/TeleopAssistPickPlace-v0")  # a variant: its own anchors
+    assert code == 0 and "normalization: {'random': 0.0, 'expert': 1.0}" in out
 
 
 def test_help_for_every_command(capsys):
