@@ -325,7 +325,10 @@ def _protocol(card: TaskCard) -> str:
         if conditions
         else (f"{card.episodes_per_product} per eval seed and person")
     )
-    span = card.normalization
+
+    def anchors_text(table: dict[str, Any]) -> str:
+        return f"0 = random policy ({_value(table.get('random'))}), 1 = scripted expert ({_value(table.get('expert'))})"
+
     rows = [
         ["setting", f"`{card.setting}`"],
         ["train seeds", ", ".join(map(str, card.train_seeds))],
@@ -343,20 +346,13 @@ def _protocol(card: TaskCard) -> str:
         ["episodes", f"{per}: {n_episodes} in all"],
         ["primary metric", f"`{card.primary_metric}` (max {card.primary_max:g})"],
         ["secondary metrics", _codes(card.secondary_metrics)],
-        [
-            "normalized score",
-            f"0 = random policy ({_value(span.get('random'))}), 1 = scripted expert ({_value(span.get('expert'))})",
-        ],
+        ["normalized score", anchors_text(card.normalization)],
     ]
-    for v in card.variants:  # a variant with anchors of its own
-        if v.normalization is not None:
-            own = v.normalization
-            rows.append(
-                [
-                    f"normalized score, `{v.id}`",
-                    f"0 = random policy ({_value(own.get('random'))}), 1 = scripted expert ({_value(own.get('expert'))})",
-                ]
-            )
+    rows += [  # a variant with anchors of its own
+        [f"normalized score, `{v.id}`", anchors_text(v.normalization)]
+        for v in card.variants
+        if v.normalization is not None
+    ]
     tiers = list(card.budgets)
     keys = sorted({k for b in card.budgets.values() for k in b.values})
     budgets = _table(

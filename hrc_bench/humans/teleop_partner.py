@@ -78,8 +78,9 @@ WORKSPACE = ((-0.15, 0.15), (-0.15, 0.15), (0.0, 0.20))
 HOVER = 0.05
 """Pick-and-place: height (m) above the cube of the approach sub-goal."""
 CLOSE_RANGE = 0.17
-"""Pick-and-place: within this distance (m) of the cube the partner's misjudgement of where it is
-shrinks in proportion (the gripper and the cube are seen side by side, with the fingers' shadow)."""
+"""Pick-and-place: two things seen side by side closer than this (m), the gripper and the cube or
+the held cube and the target, are judged against each other: the misjudgement of where the
+sub-goal is is scaled by ``(distance / CLOSE_RANGE) ** 2``."""
 NOISE_BLOCK = 320
 """Steps of noise drawn at a time (ahead of need)."""
 
