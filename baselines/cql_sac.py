@@ -185,7 +185,12 @@ def train_phase(
             learner = BehaviourCloning.load(ckpt / "model.pt", env.observation_space, env.action_space)
         else:
             learner = BehaviourCloning(
-                env.observation_space, env.action_space, bc_hp["net_arch"], bc_hp["loss"], seed=seed
+                env.observation_space,
+                env.action_space,
+                bc_hp["net_arch"],
+                bc_hp["loss"],
+                seed=seed,
+                normalize=bc_hp.get("normalize", True),
             )
         act: Policy = learner
     else:

@@ -23,9 +23,11 @@ from hrc_bench.algos.cql_sac import CQLSAC, CQLActions, cql_penalty, make_cql_sa
 from hrc_bench.algos.offline import (
     BehaviourCloning,
     Demonstrations,
+    ObservationNormalizer,
     fill_replay_buffer,
     fine_tune,
     load_offline_data,
+    observation_statistics,
     train_offline,
     transitions_from_episodes,
     transitions_from_minari,
@@ -274,7 +276,8 @@ def test_cql_penalty_is_the_log_sum_exp_gap():
 
 def test_train_records_the_penalty_of_its_batch(monkeypatch):
     env = make_env()
-    model = model_on(env, cql_alpha=2.0, cql_n_actions=2, batch_size=3)
+    # Raw observations: the hand computation reads them as the critics would without normalisation.
+    model = model_on(env, cql_alpha=2.0, cql_n_actions=2, batch_size=3, normalize_observations=False)
     ep = Episode(
         np.array([[0.1, 0.5], [0.3, 0.5]], np.float32), np.array([[0.2]]), np.array([-0.2]), [False], [True]
     )
@@ -340,6 +343,26 @@ def test_backup_entropy_false_leaves_the_entropy_out_of_the_target():
     assert th.allclose(target(False), rewards + bootstrap * min_q)
     assert th.allclose(target(True), rewards + bootstrap * (min_q - 0.7 * log_prob.reshape(-1, 1)))
     assert th.equal(target(False)[dones[:, 0] == 1], rewards[dones[:, 0] == 1])  # terminals: reward only
+
+
+def test_reward_scale_and_bias_transform_the_reward_in_the_target_only():
+    env = gym.make("Pendulum-v1")
+    model = CQLSAC("MlpPolicy", env, seed=0, device="cpu", buffer_size=10, policy_kwargs={"net_arch": [16]})
+    rewards = th.tensor([[0.5], [-1.0], [2.0]])
+    next_obs = th.as_tensor(np.random.default_rng(4).uniform(-1, 1, (3, 3)), dtype=th.float32)
+    dones = th.tensor([[0.0], [1.0], [1.0]])
+
+    def target(scale: float, bias: float) -> th.Tensor:
+        model.reward_scale, model.reward_bias = scale, bias
+        th.manual_seed(5)
+        return model.td_target(rewards, next_obs, dones, th.tensor(0.1))
+
+    plain = target(1.0, 0.0)
+    assert th.allclose(target(10.0, -1.0) - plain, 9.0 * rewards - 1.0)  # the bootstrap is the same
+    assert th.equal(target(10.0, -1.0)[1:], 10.0 * rewards[1:] - 1.0)  # terminals: r' alone
+    assert th.equal(rewards, th.tensor([[0.5], [-1.0], [2.0]]))  # the batch itself is untouched
+    made = CQLSAC("MlpPolicy", env, reward_scale=10.0, reward_bias=-1.0, buffer_size=10, device="cpu")
+    assert (made.reward_scale, made.reward_bias) == (10.0, -1.0)
 
 
 @pytest.mark.parametrize("ent_coef", [0.0, 0.5])
@@ -599,6 +622,57 @@ def test_bc_save_and_load(tmp_path: Path):
     obs = np.array([0.3, -0.2], np.float32)
     assert again(obs).shape == (1,) and np.array_equal(again(obs), bc(obs))
     assert env.action_space.contains(bc(obs))
+
+
+def normalizer_statistics(module: th.nn.Module) -> list[tuple[np.ndarray, np.ndarray]]:
+    return [
+        (m.mean.numpy().copy(), m.std.numpy().copy())
+        for m in module.modules()
+        if isinstance(m, ObservationNormalizer)
+    ]
+
+
+def test_observation_statistics_come_from_the_data_and_are_saved_with_the_model(tmp_path: Path):
+    env = make_env()
+    data = transitions_from_episodes(dataset(5, 0.2))
+    obs = np.asarray(data.observations, dtype=np.float64)
+    mean, std = observation_statistics(data.observations)
+    assert np.allclose(mean, obs.mean(0), atol=1e-6) and np.allclose(std, obs.std(0), atol=1e-6)
+    constant = observation_statistics(np.array([[1.0, 2.0], [3.0, 2.0]]))
+    assert np.array_equal(constant[0], [2.0, 2.0]) and np.array_equal(constant[1], [1.0, 1.0])  # only centred
+
+    model = model_on(env)
+    assert all(np.all(m == 0) and np.all(s == 1) for m, s in normalizer_statistics(model.policy))
+    load_offline_data(model, data)
+    stats = normalizer_statistics(model.policy)
+    assert len(stats) == 3  # actor, critics, target critics
+    assert all(np.array_equal(m, mean) and np.array_equal(s, std) for m, s in stats)
+    train_offline(model, 10)
+    model.save(tmp_path / "model.zip")
+    loaded = CQLSAC.load(tmp_path / "model.zip", device="cpu")  # no data: the statistics come from the file
+    assert all(
+        np.array_equal(m, mean) and np.array_equal(s, std) for m, s in normalizer_statistics(loaded.policy)
+    )
+    probe = np.array([[0.3, -0.2], [-0.9, 0.5]], np.float32)
+    assert np.array_equal(
+        loaded.predict(probe, deterministic=True)[0], model.predict(probe, deterministic=True)[0]
+    )
+    # The network reads (obs - mean) / std: shifting the data's statistics shifts what it sees.
+    features = model.actor.extract_features(th.as_tensor(probe), model.actor.features_extractor)
+    assert th.allclose(features, (th.as_tensor(probe) - th.as_tensor(mean)) / th.as_tensor(std))
+    assert not normalizer_statistics(model_on(env, normalize_observations=False).policy)
+
+    bc = BehaviourCloning(env.observation_space, env.action_space, net_arch=(16,))
+    assert model.replay_buffer is not None
+    bc.fit(model.replay_buffer, 5, batch_size=8)
+    assert all(
+        np.array_equal(m, mean) and np.array_equal(s, std) for m, s in normalizer_statistics(bc.network)
+    )
+    bc.save(tmp_path / "bc.pt")
+    again = BehaviourCloning.load(tmp_path / "bc.pt", env.observation_space, env.action_space)
+    assert all(
+        np.array_equal(m, mean) and np.array_equal(s, std) for m, s in normalizer_statistics(again.network)
+    )
 
 
 # ---- resuming and fine-tuning -----------------------------------------------------------------

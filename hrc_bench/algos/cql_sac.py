@@ -41,6 +41,8 @@ from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_
 from stable_baselines3.sac.policies import MlpPolicy, SACPolicy
 from torch.nn import functional as F
 
+from hrc_bench.algos.offline import NormalizedFlatten
+
 __all__ = ["CQLSAC", "CQLActions", "cql_penalty", "make_cql_sac"]
 
 STUDY_NET_ARCH = [256, 256, 256]  # actor and each critic: 3 hidden layers of 256
@@ -97,6 +99,15 @@ class CQLSAC(SAC):
     :param cql_n_actions: actions ``N`` sampled per state and kind (uniform, pi(s), pi(s'))
     :param backup_entropy: keep ``- ent_coef log pi(a'|s')`` in the TD target (SAC's backup);
         False leaves it out: ``r + gamma (1 - done) min_i Q'_i(s', a')``
+    :param normalize_observations: actor and critics read observations standardised by the offline
+        data's mean and std (:class:`~hrc_bench.algos.offline.NormalizedFlatten`; set by
+        ``load_offline_data``, saved with the model); not in the study
+    :param reward_scale: the TD target uses ``reward_scale * r + reward_bias`` (the env's reward,
+        and every return reported, is unchanged); not in the study
+    :param reward_bias: see ``reward_scale``. The penalty raises the Q of dataset actions by about
+        ``cql_alpha`` per Bellman step where the policy is not the data's: a chain that goes on
+        collects it at every step, one that terminates (a success) does not; a bias of
+        ``-cql_alpha`` offsets it
 
     ``policy_kwargs`` default to ``net_arch=[256, 256, 256]`` for the actor and both critics;
     ``learning_starts`` to 0, since offline the buffer is full before the first update.
@@ -128,6 +139,9 @@ class CQLSAC(SAC):
         cql_temperature: float = 1.0,
         cql_n_actions: int = 10,
         backup_entropy: bool = True,
+        normalize_observations: bool = True,
+        reward_scale: float = 1.0,
+        reward_bias: float = 0.0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -142,6 +156,8 @@ class CQLSAC(SAC):
                 f"cql_temperature={cql_temperature}, cql_n_actions={cql_n_actions}"
             )
         policy_kwargs = {"net_arch": list(STUDY_NET_ARCH), **(policy_kwargs or {})}
+        if normalize_observations:
+            policy_kwargs.setdefault("features_extractor_class", NormalizedFlatten)
         super().__init__(
             policy,
             env,
@@ -174,6 +190,9 @@ class CQLSAC(SAC):
         self.cql_temperature = cql_temperature
         self.cql_n_actions = cql_n_actions
         self.backup_entropy = backup_entropy
+        self.normalize_observations = normalize_observations
+        self.reward_scale = float(reward_scale)
+        self.reward_bias = float(reward_bias)
         if _init_setup_model:
             self._setup_model()
 
@@ -248,7 +267,9 @@ class CQLSAC(SAC):
         ent_coef: th.Tensor,
         discounts: th.Tensor | float | None = None,
     ) -> th.Tensor:
-        """``r + gamma (1 - done) (min_i Q'_i(s', a') [- ent_coef log pi(a'|s')])``, ``a' ~ pi(.|s')``.
+        """``r' + gamma (1 - done) (min_i Q'_i(s', a') [- ent_coef log pi(a'|s')])``, ``a' ~ pi(.|s')``.
+
+        ``r' = reward_scale * r + reward_bias``.
 
         The entropy term is there only with ``backup_entropy``; ``dones`` is 1 only where the
         episode terminated (a truncated transition bootstraps).
@@ -260,6 +281,7 @@ class CQLSAC(SAC):
             if self.backup_entropy:
                 next_q = next_q - ent_coef * next_log_prob.reshape(-1, 1)
             gamma = self.gamma if discounts is None else discounts
+            rewards = self.reward_scale * rewards + self.reward_bias
             return rewards + (1 - dones) * gamma * next_q
 
     def train(self, gradient_steps: int, batch_size: int = 32) -> None:

@@ -9,6 +9,10 @@
   the env; reseeded at every epoch from ``(seed, gradient steps done)``, so a run saved at an epoch's
   end (``model.save`` + ``model.save_replay_buffer``), loaded and continued has the same weights as
   one never interrupted. :func:`fine_tune` then goes on online through SB3's ``learn``.
+- :class:`ObservationNormalizer` / :class:`NormalizedFlatten`: observations standardised by the
+  offline data's mean and std (:func:`observation_statistics`), which :func:`load_offline_data`
+  sets once the buffer is filled; they are buffers of the network, so a saved model normalises
+  as it was trained. Grasping needs millimetre precision on inputs of centimetre scale.
 - :class:`BehaviourCloning`: an MLP fit to the dataset actions (MSE or Gaussian max-likelihood),
   usable as ``policy(obs) -> action``.
 """
@@ -26,6 +30,7 @@ from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.utils import configure_logger, set_random_seed
 from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
@@ -36,10 +41,14 @@ from hrc_bench.algos.demo_replay import Demonstrations
 __all__ = [
     "BehaviourCloning",
     "Demonstrations",
+    "NormalizedFlatten",
+    "ObservationNormalizer",
     "check_spaces",
     "fill_replay_buffer",
     "fine_tune",
     "load_offline_data",
+    "observation_statistics",
+    "set_observation_statistics",
     "train_offline",
     "transitions_from_episodes",
     "transitions_from_minari",
@@ -135,6 +144,65 @@ def transitions_from_minari(dataset: Any, env: gym.Env | Any, limit: int | None 
     return transitions_from_episodes(dataset.iterate_episodes(), limit)
 
 
+def observation_statistics(observations: np.ndarray, min_std: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Per-entry mean and std ``(obs_dim,)`` of ``(n, obs_dim)`` observations, as float32.
+
+    An entry that never varies (std below ``min_std``) gets std 1: it is only centred.
+    """
+    obs = np.asarray(observations, dtype=np.float64).reshape(len(observations), -1)
+    mean, std = obs.mean(axis=0), obs.std(axis=0)
+    return mean.astype(np.float32), np.where(std < min_std, 1.0, std).astype(np.float32)
+
+
+class ObservationNormalizer(nn.Module):
+    """``clip((obs - mean) / std, -clip, clip)`` on flat observations; the identity until statistics are set.
+
+    ``mean`` and ``std`` are buffers: they are saved and loaded with the network's state.
+    """
+
+    mean: th.Tensor
+    std: th.Tensor
+
+    def __init__(self, obs_dim: int, clip: float = 10.0) -> None:
+        super().__init__()
+        self.clip = clip
+        self.register_buffer("mean", th.zeros(obs_dim))
+        self.register_buffer("std", th.ones(obs_dim))
+
+    def set_statistics(self, mean: np.ndarray, std: np.ndarray) -> None:
+        if mean.shape != self.mean.shape or std.shape != self.std.shape or np.any(std <= 0):
+            raise ValueError(
+                f"need a mean and a positive std of shape {tuple(self.mean.shape)}, got {mean.shape} and {std.shape}"
+            )
+        self.mean.copy_(th.as_tensor(mean))
+        self.std.copy_(th.as_tensor(std))
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        return ((observations - self.mean) / self.std).clamp(-self.clip, self.clip)
+
+
+class NormalizedFlatten(BaseFeaturesExtractor):
+    """SB3's ``FlattenExtractor`` followed by an :class:`ObservationNormalizer` (for ``features_extractor_class``)."""
+
+    def __init__(self, observation_space: spaces.Space, clip: float = 10.0) -> None:
+        assert observation_space.shape is not None
+        n = int(np.prod(observation_space.shape))
+        super().__init__(observation_space, features_dim=n)
+        self.flatten = nn.Flatten()
+        self.normalizer = ObservationNormalizer(n, clip)
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        return self.normalizer(self.flatten(observations))
+
+
+def set_observation_statistics(module: nn.Module, mean: np.ndarray, std: np.ndarray) -> int:
+    """Set the statistics of every :class:`ObservationNormalizer` in ``module``; returns how many."""
+    normalizers = [m for m in module.modules() if isinstance(m, ObservationNormalizer)]
+    for normalizer in normalizers:
+        normalizer.set_statistics(mean, std)
+    return len(normalizers)
+
+
 def _as_transitions(data: Demonstrations | dict[str, np.ndarray] | Sequence[np.ndarray]) -> Demonstrations:
     if isinstance(data, Demonstrations):
         return data
@@ -219,7 +287,9 @@ def load_offline_data(
     """Give ``model`` a fresh replay buffer holding ``data``: a Minari dataset or transition arrays.
 
     The buffer holds the data plus ``extra_capacity`` rows for online fine-tuning (after which
-    new transitions overwrite the oldest). A dataset's spaces must match the model's. Returns the
+    new transitions overwrite the oldest). A dataset's spaces must match the model's. Where the
+    policy normalises observations (:class:`NormalizedFlatten`, in the actor, the critics and the
+    target critics alike), their statistics are set from the data's observations. Returns the
     number of transitions stored.
     """
     if hasattr(data, "iterate_episodes"):
@@ -242,7 +312,9 @@ def load_offline_data(
         n_envs=1,
         handle_timeout_termination=True,
     )
-    return fill_replay_buffer(model.replay_buffer, transitions)
+    stored = fill_replay_buffer(model.replay_buffer, transitions)
+    set_observation_statistics(model.policy, *observation_statistics(transitions.observations))
+    return stored
 
 
 def _epoch_seed(seed: int | None, n_updates: int) -> int:
@@ -311,8 +383,11 @@ def fine_tune(model: OffPolicyAlgorithm, total_timesteps: int, **learn_kwargs: A
 class _BCNetwork(nn.Module):
     """Observation -> action scaled to ``[-1, 1]`` (tanh), and with ``gaussian`` a log std per action."""
 
-    def __init__(self, obs_dim: int, act_dim: int, net_arch: Sequence[int], gaussian: bool) -> None:
+    def __init__(
+        self, obs_dim: int, act_dim: int, net_arch: Sequence[int], gaussian: bool, normalize: bool
+    ) -> None:
         super().__init__()
+        self.normalizer = ObservationNormalizer(obs_dim) if normalize else nn.Identity()
         layers: list[nn.Module] = []
         for n_in, n_out in zip((obs_dim, *net_arch), net_arch, strict=False):
             layers += [nn.Linear(n_in, n_out), nn.ReLU()]
@@ -322,7 +397,7 @@ class _BCNetwork(nn.Module):
         self.log_std = nn.Linear(last, act_dim) if gaussian else None
 
     def forward(self, observations: th.Tensor) -> tuple[th.Tensor, th.Tensor | None]:
-        features = self.body(observations.flatten(1))
+        features = self.body(self.normalizer(observations.flatten(1)))
         log_std = None if self.log_std is None else self.log_std(features).clamp(-5.0, 2.0)
         return th.tanh(self.mean(features)), log_std
 
@@ -332,12 +407,15 @@ class BehaviourCloning:
 
     The network predicts actions scaled to ``[-1, 1]`` through a tanh; ``loss="mse"`` fits them by
     mean squared error, ``loss="nll"`` fits a diagonal Gaussian around them by maximum likelihood
-    (its mean is the action). It trains on the same replay buffer as the offline RL agents.
+    (its mean is the action). It trains on the same replay buffer as the offline RL agents; with
+    ``normalize`` its input is standardised by the buffer's observation statistics, set at the
+    first :meth:`fit` and saved with the weights.
 
     :param observation_space: a Box
     :param action_space: a bounded Box
     :param net_arch: hidden layer sizes (ReLU)
     :param loss: ``"mse"`` or ``"nll"``
+    :param normalize: standardise observations by the training data's mean and std
     :param seed: seeds the initial weights (the global generators are untouched)
     """
 
@@ -348,6 +426,7 @@ class BehaviourCloning:
         net_arch: Sequence[int] = (256, 256, 256),
         loss: Literal["mse", "nll"] = "mse",
         seed: int = 0,
+        normalize: bool = True,
     ) -> None:
         if not isinstance(observation_space, spaces.Box) or not isinstance(action_space, spaces.Box):
             raise TypeError(f"BehaviourCloning needs Box spaces, got {observation_space} and {action_space}")
@@ -356,7 +435,7 @@ class BehaviourCloning:
         if loss not in ("mse", "nll"):
             raise ValueError(f"loss must be 'mse' or 'nll', got {loss!r}")
         self.observation_space, self.action_space = observation_space, action_space
-        self.net_arch, self.loss = tuple(net_arch), loss
+        self.net_arch, self.loss, self.normalize = tuple(net_arch), loss, normalize
         with th.random.fork_rng():
             th.manual_seed(seed)
             self.network = _BCNetwork(
@@ -364,6 +443,7 @@ class BehaviourCloning:
                 int(np.prod(action_space.shape)),
                 net_arch,
                 loss == "nll",
+                normalize,
             )
         self.network.eval()
         self.gradient_steps = 0
@@ -387,6 +467,7 @@ class BehaviourCloning:
         """Adam on the buffer's (observation, stored action) pairs; returns the loss of every step.
 
         Batches are drawn by a generator seeded with ``seed``; the global generators are untouched.
+        The first fit sets the observation statistics (with ``normalize``) from the buffer.
         """
         n = buffer.size()
         if n == 0:
@@ -396,6 +477,8 @@ class BehaviourCloning:
         check_spaces(buffer.observation_space, buffer.action_space, self, "the replay buffer")
         observations = th.as_tensor(buffer.observations[:n, 0], dtype=th.float32)
         actions = th.as_tensor(buffer.actions[:n, 0], dtype=th.float32)
+        if self.gradient_steps == 0:
+            set_observation_statistics(self.network, *observation_statistics(buffer.observations[:n, 0]))
         generator = th.Generator().manual_seed(seed)
         optimizer = th.optim.Adam(self.network.parameters(), lr=learning_rate)
         losses = []
@@ -432,6 +515,7 @@ class BehaviourCloning:
                 "state_dict": self.network.state_dict(),
                 "net_arch": self.net_arch,
                 "loss": self.loss,
+                "normalize": self.normalize,
                 "gradient_steps": self.gradient_steps,
             },
             path,
@@ -443,7 +527,13 @@ class BehaviourCloning:
     ) -> BehaviourCloning:
         """A policy saved by :meth:`save`, for these spaces."""
         saved = th.load(path, weights_only=True)
-        policy = cls(observation_space, action_space, saved["net_arch"], saved["loss"])
+        policy = cls(
+            observation_space,
+            action_space,
+            saved["net_arch"],
+            saved["loss"],
+            normalize=saved.get("normalize", False),  # files saved before normalisation had none
+        )
         policy.network.load_state_dict(saved["state_dict"])
         policy.gradient_steps = saved["gradient_steps"]
         return policy
