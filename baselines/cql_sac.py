@@ -232,16 +232,29 @@ def train_phase(
         ckpt.mkdir(parents=True, exist_ok=True)
         learner.save(ckpt / f"model.tmp{suffix}")
         (ckpt / f"model.tmp{suffix}").replace(ckpt / f"model{suffix}")
+        best = state.get("best")
+        if best is None or (point["eval_success"], point["eval_return"]) > (
+            best["eval_success"],
+            best["eval_return"],
+        ):  # the sub-policy kept: the best curve point so far (success, then return; the earlier on a tie)
+            shutil.copyfile(ckpt / f"model{suffix}", ckpt / f"best.tmp{suffix}")
+            (ckpt / f"best.tmp{suffix}").replace(ckpt / f"best{suffix}")
+            state["best"] = {"epoch": len(state["curve"]), "gradient_steps": done + chunk, **point}
         atomic_write_json(ckpt / "progress.json", state)  # last: a checkpoint that has it is complete
         write_curve(folder / "curve.csv", state["curve"])
         bar.set_postfix(success=f"{point['eval_success']:.2f}", ret=f"{point['eval_return']:.2f}")
         bar.update(chunk)
     bar.close()
-    learner.save(folder / f"model{suffix}")
+    shutil.copyfile(ckpt / f"best{suffix}", folder / f"model{suffix}")
+    if algo == "bc":
+        act = BehaviourCloning.load(folder / "model.pt", env.observation_space, env.action_space)
+    else:
+        act = sb3_policy(CQLSAC.load(folder / "model.zip", device="cpu"))
     summary = {
         "phase": phase,
         "dataset": dataset.id,
         "gradient_steps": state["gradient_steps"],
+        "selected": state["best"],
         "train_wall_time_s": state.get("wall_time_s", 0.0),
         "curve": state["curve"],
     }

@@ -354,6 +354,17 @@ def cmd_score(args: argparse.Namespace) -> None:
     print(score_files(args.files, by_human=args.by_human))
 
 
+def cmd_compare(args: argparse.Namespace) -> None:
+    from hrc_bench.io import atomic_write_json
+    from hrc_bench.leaderboard import compare_files, format_comparison
+
+    report = compare_files(args.a, args.b)
+    print(format_comparison(report))
+    if args.out:
+        atomic_write_json(Path(args.out), report)
+        print(f"wrote {args.out}")
+
+
 def cmd_leaderboard(args: argparse.Namespace) -> None:
     from hrc_bench.leaderboard import build_leaderboard
 
@@ -469,6 +480,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("files", nargs="+")
     p.add_argument("--by-human", action="store_true", help="also break down by human profile")
     p.set_defaults(func=cmd_score)
+
+    p = sub.add_parser(
+        "compare", help="primary metric of results A minus B, paired by train seed, with a 95%% bootstrap CI"
+    )
+    p.add_argument("a", help="results file A (e.g. CQL-SAC)")
+    p.add_argument("b", help="results file B, same task and train seeds (e.g. SAC offline)")
+    p.add_argument("--out", default=None, help="also write the comparison as JSON")
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("validate", help="check results or submission files against the schema and protocol")
     p.add_argument("files", nargs="+")

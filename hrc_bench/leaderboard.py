@@ -20,7 +20,7 @@ import io
 import json
 import math
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from datetime import datetime
 from pathlib import Path
@@ -742,3 +742,80 @@ def score_files(paths: Iterable[str | Path], by_human: bool = False, markdown: b
             parts += ["", f"{task} by human profile", _with_source(rows, markdown)]
         sections.append("\n".join(parts))
     return "\n\n".join(sections)
+
+
+def compare_files(a_path: str | Path, b_path: str | Path) -> dict[str, Any]:
+    """The primary metric of results ``a`` minus ``b``, paired by train seed, with its 95% bootstrap CI.
+
+    Both files must be for the same task and train seeds (e.g. two methods trained on the same
+    data and evaluated under the same protocol). Each train seed's score is the mean of its
+    records' primary metric; the seeds' differences are resampled together (a paired bootstrap,
+    :func:`~hrc_bench.scoring.paired_difference`). With a task card that varies a condition, each
+    condition is compared as well, under ``"conditions"``.
+    """
+    from hrc_bench.scoring import paired_difference, probability_of_improvement
+
+    a, b = load_results(a_path), load_results(b_path)
+    if a.task != b.task:
+        raise ResultsError(
+            f"{b.path}: task {b.task}, but {a.path} is for {a.task}; compare results of one task"
+        )
+    card = load_card(a.task)
+    primary = card.primary_metric
+
+    def per_seed(results: Results, keep: Callable[[dict[str, Any]], bool]) -> dict[int, float]:
+        seeds: dict[int, list[float]] = {}
+        for r in results.records:
+            if r["train_seed"] is None:
+                raise ResultsError(
+                    f"{results.path}: records without a train seed; compare needs trained policies, paired by seed"
+                )
+            if keep(r):
+                seeds.setdefault(int(r["train_seed"]), []).append(float(r[primary]))
+        return {s: float(np.mean(v)) for s, v in sorted(seeds.items())}
+
+    def difference(keep: Callable[[dict[str, Any]], bool]) -> dict[str, Any]:
+        x, y = per_seed(a, keep), per_seed(b, keep)
+        if sorted(x) != sorted(y):
+            raise ResultsError(
+                f"{b.path}: train seeds {sorted(y)}, but {a.path} has {sorted(x)}; compare needs the same seeds"
+            )
+        seeds = sorted(x)
+        out = paired_difference([x[s] for s in seeds], [y[s] for s in seeds])
+        out["train_seeds"] = seeds
+        out["probability_of_improvement"] = probability_of_improvement(
+            np.array([x[s] for s in seeds]), np.array([y[s] for s in seeds])
+        )
+        return out
+
+    report: dict[str, Any] = {
+        "task": a.task,
+        "metric": primary,
+        "a": a.meta["method"],
+        "b": b.meta["method"],
+        **difference(lambda r: True),
+    }
+    if card.condition is not None:
+        report["conditions"] = {
+            c: difference(lambda r, c=c: r.get(card.condition) == c) for c in card.conditions or ()
+        }
+    return report
+
+
+def format_comparison(report: dict[str, Any]) -> str:
+    """One line per comparison of :func:`compare_files`: the mean difference, its CI and P(a > b)."""
+
+    def line(label: str, d: dict[str, Any]) -> str:
+        lo, hi = d["ci"]
+        return (
+            f"{label}: {d['mean']:+.3f} [95% CI {lo:+.3f}, {hi:+.3f}] "
+            f"(a {np.mean(d['with']):.3f}, b {np.mean(d['without']):.3f}; P(a > b) {d['probability_of_improvement']:.2f})"
+        )
+
+    lines = [
+        f"{report['task']}: {report['metric']} of a = {report['a']} minus b = {report['b']}, "
+        f"paired over train seeds {report['train_seeds']}",
+        line("all episodes", report),
+    ]
+    lines += [line(c, d) for c, d in report.get("conditions", {}).items()]
+    return "\n".join(lines)

@@ -135,6 +135,38 @@ def test_a_killed_phase_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path,
     assert all(th.equal(x, y) for x, y in pairs)
 
 
+@pytest.mark.parametrize("algo", ["sac", "bc"])
+def test_the_sub_policy_kept_is_the_best_curve_epoch_not_the_last(tmp_path, monkeypatch, algo):
+    small_datasets(6)
+    module = script()
+    hp = load_hyperparams("cql_sac", TASK)
+    scores = iter([0.25, 0.75, 0.5])  # epoch 2 is the best
+
+    def scripted_curve(*args, **kwargs):
+        return {"eval_success": next(scores), "eval_return": 1.0}
+
+    monkeypatch.setattr(module, "curve_point", scripted_curve)
+    budget = {"pick_gradient_steps": 60, "epoch_steps": 20, "eval_episodes": 1}
+    _, summary = module.train_phase(
+        algo, TASK, hp, budget, "mixed", "pick", 3, tmp_path / "a", progress=False
+    )
+    assert summary["selected"]["epoch"] == 2 and summary["selected"]["gradient_steps"] == 40
+    assert [row["eval_success"] for row in summary["curve"]] == [0.25, 0.75, 0.5]
+    # The kept weights are those after epoch 2: a run of two epochs ends with the same ones.
+    two_epochs = {**budget, "pick_gradient_steps": 40}
+    scores = iter([0.25, 0.75])
+    module.train_phase(algo, TASK, hp, two_epochs, "mixed", "pick", 3, tmp_path / "b", progress=False)
+    if algo == "bc":
+        a = th.load(tmp_path / "a" / "model.pt", weights_only=True)["state_dict"]
+        b = th.load(tmp_path / "b" / "model.pt", weights_only=True)["state_dict"]
+    else:
+        from hrc_bench.algos.cql_sac import CQLSAC
+
+        a = CQLSAC.load(tmp_path / "a" / "model.zip", device="cpu").policy.state_dict()
+        b = CQLSAC.load(tmp_path / "b" / "model.zip", device="cpu").policy.state_dict()
+    assert all(th.equal(x, y) for x, y in zip(a.values(), b.values(), strict=True))
+
+
 def test_chaining_switches_to_the_place_policy_once_the_block_is_picked():
     import gymnasium as gym
 

@@ -314,3 +314,28 @@ def test_committed_leaderboard_is_what_the_submissions_generate(tmp_path: Path) 
         assert path.read_bytes() == (root / name).read_bytes(), (
             f"{name} differs: run hrc-bench leaderboard build"
         )
+
+
+def test_compare_pairs_train_seeds_and_gives_the_bootstrap_ci_of_the_difference(tmp_path: Path) -> None:
+    from hrc_bench.leaderboard import compare_files, format_comparison
+
+    primary = CARD.primary_metric
+    a_records = make_records("dqfd", [0, 1, 2], 4.0)
+    for r in a_records:  # seed differences over b: +2, +3, +4
+        r[primary] = float(r["train_seed"]) * 2 + 4.0
+    b_records = make_records("dqn", [0, 1, 2], 0.0)
+    for r in b_records:
+        r[primary] = float(r["train_seed"]) + 2.0
+    atomic_write_json(tmp_path / "a.json", make_results("DQfD", "full", a_records))
+    atomic_write_json(tmp_path / "b.json", make_results("DQN", "full", b_records))
+    report = compare_files(tmp_path / "a.json", tmp_path / "b.json")
+    assert report["train_seeds"] == [0, 1, 2] and report["mean"] == pytest.approx(3.0)
+    lo, hi = report["ci"]
+    assert 2.0 <= lo < 3.0 < hi <= 4.0  # resampled seeds' mean differences lie within [2, 4]
+    assert report["probability_of_improvement"] == pytest.approx(1.0 - 1 / 18)  # one tie (4 vs 4) of 9 pairs
+    text = format_comparison(report)
+    assert "DQfD" in text and "+3.000" in text
+
+    atomic_write_json(tmp_path / "c.json", make_results("DQN", "full", make_records("dqn", [0, 1], 0.0)))
+    with pytest.raises(ResultsError, match=r"train seeds \[0, 1\], but .* has \[0, 1, 2\]"):
+        compare_files(tmp_path / "a.json", tmp_path / "c.json")
