@@ -66,6 +66,9 @@ full: setup
 	$(BIN)/hrc-bench leaderboard build --print
 	$(BIN)/python baselines/plot_letter_assembly.py --runs runs/full --out docs/letter_assembly_training.png
 	$(BIN)/python baselines/plot_warehouse_collect.py --runs runs/full --out docs/warehouse_collect_training.png
+	$(BIN)/hrc-bench compare leaderboards/submissions/cql_sac_mixed_cobot_pick_place_full.json \
+	  leaderboards/submissions/sac_mixed_cobot_pick_place_full.json --out leaderboards/cobot_pick_place_cql_vs_sac.json
+	$(BIN)/python baselines/plot_cobot_pick_place.py --results leaderboards/submissions --out docs/cobot_pick_place_training.png
 
 test: setup
 	$(BIN)/python -m pytest

@@ -353,6 +353,7 @@ def run(
             **(hp["bc"] if algo == "bc" else {k: v for k, v in hp.items() if k != "bc"}),
             "cql": algo == "cql_sac",
             "dataset": tier,
+            "train_humans": list(card.humans_for(task)[0]),  # the datasets' people and the curve episodes'
             "budget": card.budget(budget).values,
         },
         wall_time_s=sum(per_seed[s]["train_wall_time_s"] for s in seeds),

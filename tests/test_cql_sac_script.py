@@ -209,3 +209,29 @@ def test_bad_input_is_one_line(capsys):
     assert err.count("\n") == 1 and f"build it with `hrc-bench datasets build --task {TASK}`" in err
     assert module.main(["--task", "HRC/LetterAssembly-v0"]) == 2
     assert "this baseline is for HRC/CobotPickPlace-v0" in capsys.readouterr().err
+
+
+def test_plot_script_draws_the_curves_of_the_results_files_and_names_a_missing_one(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location(
+        "plot_cobot", ROOT / "baselines" / "plot_cobot_pick_place.py"
+    )
+    assert spec is not None and spec.loader is not None
+    plot = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(plot)
+    assert plot.main(["--results", str(tmp_path), "--out", str(tmp_path / "x.png")]) == 2
+    assert "run baselines/cql_sac.py --budget full first" in capsys.readouterr().err
+
+    def curve(scale: float) -> list[dict[str, float]]:
+        return [
+            {"gradient_steps": 1000 * (i + 1), "eval_success": min(1.0, scale * i), "eval_return": i,
+             "train/q_data": 2.0 * i, "train/critic_loss": 1.0 + i, "train/bc_loss": 0.5}
+            for i in range(4)
+        ]  # fmt: skip
+
+    for algo in ("cql_sac", "bc"):
+        curves = {str(s): {p: curve(0.2 + 0.1 * s) for p in ("pick", "place")} for s in (0, 1)}
+        (tmp_path / f"{algo}_mixed_cobot_pick_place_full.json").write_text(
+            json.dumps({"training": {"curves": curves}})
+        )
+    assert plot.main(["--results", str(tmp_path), "--out", str(tmp_path / "fig.png")]) == 0
+    assert (tmp_path / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
