@@ -17,7 +17,7 @@ import hashlib
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,6 +49,8 @@ class Report:
     unchecked: set[str] = field(default_factory=set)
     """Record metrics the env's last info does not hold (computed outside the env): not replayable."""
     missing_actions: int = 0
+    replayed: int = 0
+    """Records replayed: all of them, unless :func:`verify_results` was given ``only``."""
 
     @property
     def ok(self) -> bool:
@@ -69,8 +71,11 @@ class Report:
             if self.unchecked
             else ""
         )
+        episodes = (
+            f"{self.records}" if self.replayed == self.records else f"{self.replayed} of {self.records}"
+        )
         return (
-            f"{name}: verified: {self.records} episodes, {self.steps:,} steps replayed in {self.seconds:.1f} s "
+            f"{name}: verified: {episodes} episodes, {self.steps:,} steps replayed in {self.seconds:.1f} s "
             f"({rate:,.0f} steps/s){extra}"
         )
 
@@ -119,17 +124,31 @@ def replay(
     return ret, length, info, over
 
 
+def spot_check(results: Results) -> list[int]:
+    """The indices of one record per run, eval seed, person and condition: the first of each.
+
+    A spot check replays these (CI does, for large published files); a stamp needs them all.
+    """
+    card = load_card(results.task)
+    seen: dict[tuple[Any, ...], int] = {}
+    for i, r in enumerate(results.records):
+        seen.setdefault((r["policy"], r["train_seed"], r["eval_seed"], r["human"], r.get(card.condition)), i)
+    return sorted(seen.values())
+
+
 def verify_results(
     results: Results | str | Path,
     progress: Callable[[int, int], None] | None = None,
+    only: Collection[int] | None = None,
 ) -> Report:
-    """Replay every record of a results file; the report lists each difference from the record."""
+    """Replay every record of a results file (or the indices in ``only``); the report lists each difference."""
     if not isinstance(results, Results):
         from hrc_bench.submissions import read
 
         results = read(results)  # untrusted input: size and depth limits first
     card = load_card(results.task)
     report = Report(results.path, records=len(results.records))
+    chosen = None if only is None else set(only)
     envs: dict[str, gym.Env] = {}
     keys = []
     for r in results.records:  # the envs and seeds first: setting up is not replaying
@@ -146,9 +165,12 @@ def verify_results(
     for i, r in enumerate(results.records):
         if progress is not None:
             progress(i, len(results.records))
+        if chosen is not None and i not in chosen:
+            continue
         if "actions" not in r:
             report.missing_actions += 1
             continue
+        report.replayed += 1
         ret, length, info, over = replay(envs[keys[i]], r, card, seeds[i])
         report.steps += length
         bad: list[str] = []
@@ -200,6 +222,10 @@ def write_stamp(report: Report, stamps_dir: str | Path | None = None) -> Path:
     """Record a passed verification of this exact file (its SHA-256) for the leaderboard."""
     if not report.ok:
         raise ValueError(f"{report.path}: only a verified file gets a stamp ({report.summary()})")
+    if report.replayed != report.records:
+        raise ValueError(
+            f"{report.path}: only a full replay gets a stamp ({report.replayed} of {report.records} records replayed)"
+        )
     return atomic_write_json(
         stamp_path(report.path, stamps_dir),
         {

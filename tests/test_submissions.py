@@ -21,7 +21,7 @@ from hrc_bench.leaderboard import ResultsError, build_leaderboard
 from hrc_bench.policies import RandomPolicy
 from hrc_bench.protocol import evaluate, results_file
 from hrc_bench.submissions import safe_name, submit, validate
-from hrc_bench.verify import is_verified, verify_results, write_stamp
+from hrc_bench.verify import is_verified, spot_check, verify_results, write_stamp
 
 TASK = "HRC/LetterAssembly-v0"
 HOSTILE = "<script>alert(1)</script><img src=x onerror=alert(2)>[x](javascript:y)|=c"
@@ -114,6 +114,23 @@ def test_verify_replays_float_actions_exactly(tmp_path):
         data["records"][0]["reward_total"] = 1.0
         data["records"][0]["total_success"] = 99
         write_stamp(verify_results(write(tmp_path, data, "b.json")))
+
+
+def test_a_spot_check_replays_one_episode_per_run_person_and_seed_and_gets_no_stamp(tmp_path, evaluated):
+    path = write(tmp_path, copy.deepcopy(evaluated))
+    results = validate(path)
+    card = load_card(results.task)
+    only = spot_check(results)
+    groups = {(r["train_seed"], r["eval_seed"], r["human"], r.get(card.condition)) for r in results.records}
+    assert len(only) == len(groups) < len(results.records)
+    report = verify_results(results, only=only)
+    assert report.ok and report.replayed == len(only)
+    assert f"{len(only)} of {len(results.records)} episodes" in report.summary()
+    with pytest.raises(ValueError, match="only a full replay gets a stamp"):
+        write_stamp(report)
+    data = copy.deepcopy(evaluated)  # an edit the spot check replays is caught
+    data["records"][only[1]]["return"] = 123.0
+    assert not verify_results(write(tmp_path, data, "b.json"), only=only).ok
 
 
 def test_records_without_action_logs_validate_only_when_allowed(tmp_path, evaluated):
@@ -324,13 +341,19 @@ def test_package_is_what_results_record():
     assert np.isfinite(submissions.MAX_BYTES)
 
 
+SPOT_CHECK_ABOVE = 1000
 PUBLISHED = sorted((Path(__file__).resolve().parent.parent / "leaderboards" / "submissions").glob("*.json"))
 
 
 @pytest.mark.parametrize("path", PUBLISHED, ids=[p.stem for p in PUBLISHED])
 def test_every_published_row_validates_and_replays(path):
-    """What CI runs on submissions: `hrc-bench validate`, then `verify` against the file's stamp."""
-    validate(path)
-    report = verify_results(path)
+    """What CI runs on submissions: `hrc-bench validate`, then `verify` against the file's stamp.
+
+    A file of more than SPOT_CHECK_ABOVE records is spot-checked (the first episode of every run,
+    eval seed, person and condition), which keeps CI's time in bounds; its stamp is a full replay.
+    """
+    results = validate(path)
+    only = spot_check(results) if len(results.records) > SPOT_CHECK_ABOVE else None
+    report = verify_results(results, only=only)
     assert report.ok, report.summary()
     assert is_verified(path), f"{path.name}: its stamp in leaderboards/verified/ is missing or stale"
