@@ -796,9 +796,12 @@ def compare_files(a_path: str | Path, b_path: str | Path) -> dict[str, Any]:
         **difference(lambda r: True),
     }
     if card.condition is not None:
-        report["conditions"] = {
-            c: difference(lambda r, c=c: r.get(card.condition) == c) for c in card.conditions or ()
-        }
+        key = card.condition
+
+        def of(condition: Any) -> Callable[[dict[str, Any]], bool]:
+            return lambda r: r.get(key) == condition
+
+        report["conditions"] = {c: difference(of(c)) for c in card.conditions or ()}
     return report
 
 
