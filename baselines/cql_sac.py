@@ -156,12 +156,14 @@ def train_phase(
     env = gym.make(task, phase=phase)
     suffix = ".pt" if algo == "bc" else ".zip"
     done_file, ckpt = folder / "done.json", folder / "checkpoint"
-    if done_file.exists():
+
+    def trained() -> Policy:
         if algo == "bc":
-            return BehaviourCloning.load(
-                folder / "model.pt", env.observation_space, env.action_space
-            ), json.loads(done_file.read_text())
-        return sb3_policy(CQLSAC.load(folder / "model.zip", device="cpu")), json.loads(done_file.read_text())
+            return BehaviourCloning.load(folder / "model.pt", env.observation_space, env.action_space)
+        return sb3_policy(CQLSAC.load(folder / "model.zip", device="cpu"))
+
+    if done_file.exists():
+        return trained(), json.loads(done_file.read_text())
 
     total, epoch, n_eval = budget[f"{phase}_gradient_steps"], budget["epoch_steps"], budget["eval_episodes"]
     if algo == "bc":
@@ -246,10 +248,7 @@ def train_phase(
         bar.update(chunk)
     bar.close()
     shutil.copyfile(ckpt / f"best{suffix}", folder / f"model{suffix}")
-    if algo == "bc":
-        act = BehaviourCloning.load(folder / "model.pt", env.observation_space, env.action_space)
-    else:
-        act = sb3_policy(CQLSAC.load(folder / "model.zip", device="cpu"))
+    act = trained()
     summary = {
         "phase": phase,
         "dataset": dataset.id,
