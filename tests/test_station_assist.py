@@ -14,6 +14,7 @@ import hrc_bench  # noqa: F401
 from hrc_bench import station_datasets as sd
 from hrc_bench.datasets import DatasetMissingError
 from hrc_bench.envs.station_assist import HoldPolicy, StationOracle
+from hrc_bench.envs.station_render import StationRenderer, chassis_view
 from hrc_bench.protocol import run_episode
 
 SMALL = "HRC/StationAssistSmall-v0"
@@ -62,6 +63,23 @@ def test_full_resolution_bit_identical():
     assert rollout(gym.make("HRC/StationAssist-v0"), seed=3, steps=40) == rollout(
         gym.make("HRC/StationAssist-v0"), seed=3, steps=40
     )
+
+
+def test_the_renderers_cached_layers_draw_what_a_fresh_renderer_draws():
+    """The background and the robot layer are cached between frames; a frame must not depend on it."""
+    env = gym.make(SMALL, human="reachy")
+    obs, _ = env.reset(seed=5)
+    u, oracle, moved = env.unwrapped, StationOracle(), 0
+    for k in range(400):
+        before = u.pose.copy()
+        obs, *_ = env.step(oracle(obs, env=u))
+        moved += not np.array_equal(before, u.pose)
+        p = u.person
+        state = (chassis_view(u.pose), p.installed, p.on_tray, u._hands(), p.held, k)
+        fresh = StationRenderer(u.renderer.width, u.renderer.height)
+        fresh.set_lighting(u.renderer.gain)
+        assert np.array_equal(u.renderer.render(*state), fresh.render(*state)), f"step {k}"
+    assert 20 < moved < 380  # frames with the chassis moving and holding still were both compared
 
 
 def test_pickle_roundtrip_continues_identically():

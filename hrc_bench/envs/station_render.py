@@ -116,6 +116,9 @@ class StationRenderer:
         self._colors = {k: np.array(v, np.uint8) for k, v in COLORS.items()}
         self._tray_state: tuple[bool, ...] | None = None
         self._background = np.zeros((height, width, 3), np.uint8)
+        self._robot = self._background
+        self._robot_key: tuple[bytes, ...] | None = None
+        self._robot_over: np.ndarray | None = None
 
     def set_lighting(self, gain: float) -> None:
         """Scale every colour by ``gain`` (an episode's illumination)."""
@@ -204,16 +207,18 @@ class StationRenderer:
             self._background, self._tray_state = img, state
         return self._background
 
-    def render(
-        self,
-        view: ChassisView,
-        installed: np.ndarray,
-        on_tray: np.ndarray,
-        hands: np.ndarray,
-        held: list[list[int]],
-        noise_index: int,
-    ) -> np.ndarray:
-        img = self.background(on_tray).copy()
+    def robot_layer(self, view: ChassisView, installed: np.ndarray, on_tray: np.ndarray) -> np.ndarray:
+        """Background, robot arm and the chassis with its installed parts (cached per view and parts).
+
+        The robot holds still for most frames of an episode while the person works, so this layer
+        is redrawn only when the chassis moves or a part is installed or taken; the person's arms
+        and hands, drawn on top, are redrawn every frame.
+        """
+        background = self.background(on_tray)
+        key = (view.center.tobytes(), view.xaxis.tobytes(), view.yaxis.tobytes(), installed.tobytes())
+        if key == self._robot_key and background is self._robot_over:
+            return self._robot
+        img = background.copy()
         c = view.center
         self.segment(img, ROBOT_BASE, c, 11.0, "arm")
         sx, sy = float(np.hypot(*view.xaxis)), float(np.hypot(*view.yaxis))
@@ -228,6 +233,19 @@ class StationRenderer:
             if part < 4:
                 self.rect(img, at, ux, 10.0 * sx, 4.0 * sy, RIMS[part])
         self.rect(img, c, ux, 10.0 * sx, 10.0 * sy, "gripper")
+        self._robot, self._robot_key, self._robot_over = img, key, background
+        return img
+
+    def render(
+        self,
+        view: ChassisView,
+        installed: np.ndarray,
+        on_tray: np.ndarray,
+        hands: np.ndarray,
+        held: list[list[int]],
+        noise_index: int,
+    ) -> np.ndarray:
+        img = self.robot_layer(view, installed, on_tray).copy()
         for i in range(2):
             self.segment(img, SHOULDERS[i], hands[i], 13.0, "forearm")
         for i in range(2):

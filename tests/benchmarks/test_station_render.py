@@ -3,7 +3,9 @@
 Run with ``pytest tests/benchmarks --benchmark-enable``; without it (the default addopts disable
 pytest-benchmark) each benchmark runs once and the ratio is still checked. MuJoCo renders a
 small scene of the same kind (table, tray, a box for the chassis, two hands) through
-``mujoco.Renderer`` (``MUJOCO_GL=egl`` unless set); ours renders frames of a real rollout.
+``mujoco.Renderer`` (``MUJOCO_GL=egl`` unless set); ours renders the frames of a real
+oracle rollout, in which the robot holds still for most frames (its layer is then cached).
+Both rates are the best of three timed runs.
 Only the ratio is asserted, never an absolute time.
 """
 
@@ -40,7 +42,8 @@ SCENE = """
 """
 
 
-def mujoco_fps(width: int, height: int, frames: int = 12) -> float:
+def mujoco_fps(width: int, height: int, frames: int = 12, repeats: int = 3) -> float:
+    """MuJoCo's offscreen frames/s, the best of ``repeats`` timed runs (as ``our_fps``)."""
     mujoco = pytest.importorskip("mujoco")
     model = mujoco.MjModel.from_xml_string(SCENE)
     data = mujoco.MjData(model)
@@ -51,15 +54,17 @@ def mujoco_fps(width: int, height: int, frames: int = 12) -> float:
     mujoco.mj_forward(model, data)
     renderer.update_scene(data)
     renderer.render()  # warm up
-    start = time.perf_counter()
-    for i in range(frames):
-        data.qpos[0] = 0.01 * i  # something moves, as in a rollout
-        mujoco.mj_forward(model, data)
-        renderer.update_scene(data)
-        renderer.render()
-    fps = frames / (time.perf_counter() - start)
+    best = 0.0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for i in range(frames):
+            data.qpos[0] = 0.01 * i  # something moves, as in a rollout
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data)
+            renderer.render()
+        best = max(best, frames / (time.perf_counter() - start))
     renderer.close()
-    return fps
+    return best
 
 
 def rollout_states(steps: int = 600) -> list[tuple]:
@@ -104,7 +109,7 @@ def test_small_render_at_least_50x_mujoco(benchmark):
 
 def test_default_resolution_ratio_reported(benchmark):
     states = rollout_states(200)
-    reference = mujoco_fps(800, 300, frames=6)
+    reference = mujoco_fps(800, 300, frames=6, repeats=1)
     ours = benchmark.pedantic(our_fps, args=(800, 300, states, 1), rounds=1, iterations=1)
     ratio = ours / reference
     benchmark.extra_info.update(mujoco_fps=reference, fps=ours, ratio=ratio)
