@@ -124,16 +124,31 @@ def replay(
     return ret, length, info, over
 
 
-def spot_check(results: Results) -> list[int]:
+def spot_check(results: Results, at_most: int | None = None) -> list[int]:
     """The indices of one record per run, eval seed, person and condition: the first of each.
 
-    A spot check replays these (CI does, for large published files); a stamp needs them all.
+    With ``at_most``, no more than that many: the first record of each run and condition comes
+    first, then the others evenly spread over the file. A spot check replays these (CI does, for
+    the published files); a stamp needs them all.
     """
+    if at_most is not None and at_most < 1:
+        raise ValueError(f"at_most must be a positive number of records, got {at_most}")
     card = load_card(results.task)
     seen: dict[tuple[Any, ...], int] = {}
+    strata: dict[tuple[Any, ...], int] = {}
     for i, r in enumerate(results.records):
-        seen.setdefault((r["policy"], r["train_seed"], r["eval_seed"], r["human"], r.get(card.condition)), i)
-    return sorted(seen.values())
+        run = (r["policy"], r["train_seed"], r.get(card.condition))
+        strata.setdefault(run, i)
+        seen.setdefault((*run, r["eval_seed"], r["human"]), i)
+    chosen = sorted(seen.values())
+    if at_most is None or len(chosen) <= at_most:
+        return chosen
+    first = sorted(strata.values())
+    if len(first) >= at_most:
+        return [first[k] for k in np.linspace(0, len(first) - 1, at_most).round().astype(int)]
+    rest = [i for i in chosen if i not in set(first)]
+    spread = np.linspace(0, len(rest) - 1, at_most - len(first)).round().astype(int)
+    return sorted(first + [rest[k] for k in spread])
 
 
 def verify_results(

@@ -133,6 +133,23 @@ def test_a_spot_check_replays_one_episode_per_run_person_and_seed_and_gets_no_st
     assert not verify_results(write(tmp_path, data, "b.json"), only=only).ok
 
 
+def test_a_capped_spot_check_takes_each_run_and_condition_first_then_spreads(evaluated, tmp_path):
+    results = validate(write(tmp_path, copy.deepcopy(evaluated)))
+    card = load_card(results.task)
+    every = spot_check(results)
+    firsts = {}
+    for i, r in enumerate(results.records):
+        firsts.setdefault((r["train_seed"], r.get(card.condition)), i)
+    assert len(firsts) < 5 < len(every)
+    capped = spot_check(results, at_most=5)
+    assert len(capped) == 5 and set(firsts.values()) <= set(capped) <= set(every)
+    assert capped == sorted(capped) and capped == spot_check(results, at_most=5)
+    assert spot_check(results, at_most=10**6) == every
+    assert spot_check(results, at_most=1) == [0]
+    with pytest.raises(ValueError, match="positive number"):
+        spot_check(results, at_most=0)
+
+
 def test_records_without_action_logs_validate_only_when_allowed(tmp_path, evaluated):
     data = copy.deepcopy(evaluated)
     for r in data["records"]:
@@ -341,7 +358,7 @@ def test_package_is_what_results_record():
     assert np.isfinite(submissions.MAX_BYTES)
 
 
-SPOT_CHECK_ABOVE = 1000
+CI_REPLAYS = 6
 PUBLISHED = sorted((Path(__file__).resolve().parent.parent / "leaderboards" / "submissions").glob("*.json"))
 
 
@@ -349,11 +366,11 @@ PUBLISHED = sorted((Path(__file__).resolve().parent.parent / "leaderboards" / "s
 def test_every_published_row_validates_and_replays(path):
     """What CI runs on submissions: `hrc-bench validate`, then `verify` against the file's stamp.
 
-    A file of more than SPOT_CHECK_ABOVE records is spot-checked (the first episode of every run,
-    eval seed, person and condition), which keeps CI's time in bounds; its stamp is a full replay.
+    CI replays a spot check of CI_REPLAYS episodes of each file (the first of each run and
+    condition first), which keeps its time in bounds; the stamp it checks is a full replay.
     """
     results = validate(path)
-    only = spot_check(results) if len(results.records) > SPOT_CHECK_ABOVE else None
+    only = spot_check(results, at_most=CI_REPLAYS)
     report = verify_results(results, only=only)
     assert report.ok, report.summary()
     assert is_verified(path), f"{path.name}: its stamp in leaderboards/verified/ is missing or stale"
