@@ -9,6 +9,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 SEEDS  ?= 0-4          # train seeds of `make full` (the task card's five)
 SMOKE_SEEDS ?= 0-2     # `make smoke` trains three, to stay within a few minutes on two cores
+JOBS   ?= auto         # processes `make test` runs the tests in (one per core)
 TASK   := HRC/LetterAssembly-v0
 WAREHOUSE := HRC/WarehouseCollect-v0
 STATION := HRC/StationAssistSmall-v0
@@ -70,8 +71,11 @@ full: setup
 	  leaderboards/submissions/sac_mixed_cobot_pick_place_full.json --out leaderboards/cobot_pick_place_cql_vs_sac.json
 	$(BIN)/python baselines/plot_cobot_pick_place.py --results leaderboards/submissions --out docs/cobot_pick_place_training.png
 
+# The tests spread over the cores (pytest-xdist); the speed benchmarks then run alone, as they
+# time the machine. `JOBS=0 make test` runs the tests in this one process.
 test: setup
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(JOBS) --ignore=tests/benchmarks
+	$(BIN)/python -m pytest tests/benchmarks
 
 docs: setup
 	$(BIN)/python -m mkdocs build --strict

@@ -4,6 +4,11 @@ import os
 
 # Headless rendering for MuJoCo tasks; must be set before anything imports mujoco.
 os.environ.setdefault("MUJOCO_GL", "egl")
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # With tests spread over processes (`make test` runs one per core), each computes on one
+    # thread, its subprocesses included: more threads than cores only slows them all down.
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
 
 import pytest
 

@@ -46,47 +46,44 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-def test_smoke_budget_for_every_method_writes_results_and_leaderboard_rows(tmp_path):
+@pytest.mark.parametrize(
+    ("algo", "method"), [("cql_sac", "CQL-SAC (mixed data)"), ("bc", "Behaviour cloning (mixed data)")]
+)
+def test_smoke_budget_writes_results_and_a_leaderboard_row(tmp_path, algo, method):
+    """The whole script under the protocol, for the SB3 learner (CQL-SAC; SAC offline is the same
+    code with the penalty off, trained in the tests below) and for behaviour cloning."""
     small_datasets()
     card = load_card(TASK)
     out = tmp_path / "runs"
-    names = {
-        "cql_sac": "CQL-SAC (mixed data)",
-        "sac": "SAC offline (mixed data)",
-        "bc": "Behaviour cloning (mixed data)",
-    }
-    for algo, method in names.items():
-        done = run("--algo", algo, "--dataset", "mixed", "--seeds", "0", "--out", str(out), "--no-progress")
-        assert done.returncode == 0, done.stderr
-        assert "TSR pick" in done.stdout
-        results = load_results(
-            out / "submissions" / f"{algo}_mixed_cobot_pick_place_smoke.json"
-        )  # validates it
-        assert results.meta["method"] == method and results.meta["budget"] == "smoke"
-        per_condition = len(card.eval_seeds) * len(card.test_humans) * card.episodes_per_product
-        assert len(results.records) == 3 * per_condition
-        assert {r["phase"] for r in results.records} == {"pick", "place", "pick_and_place"}
-        assert {r["human"] for r in results.records} == set(card.test_humans)
-        curves = (results.training or {})["curves"]["0"]
-        assert [row["gradient_steps"] for row in curves["pick"]] == [150, 300]  # an evaluation per epoch
-        assert {"eval_success", "eval_return"} <= set(curves["place"][0])
-        run_dir = out / algo / "cobot_pick_place" / "mixed" / "smoke" / "seed0"
-        header = (run_dir / "pick" / "curve.csv").read_text().splitlines()[0]
-        assert header.startswith("epoch,gradient_steps,eval_success,eval_return")
-        config = json.loads((run_dir / "config.json").read_text())
-        assert config["datasets"]["place"]["card"]["episodes"] == 12 and "commit" in config
-        assert not (run_dir / "pick" / "checkpoint").exists()  # removed once the phase is done
+    done = run("--algo", algo, "--dataset", "mixed", "--seeds", "0", "--out", str(out), "--no-progress")
+    assert done.returncode == 0, done.stderr
+    assert "TSR pick" in done.stdout
+    path = out / "submissions" / f"{algo}_mixed_cobot_pick_place_smoke.json"
+    results = load_results(path)  # validates it
+    assert results.meta["method"] == method and results.meta["budget"] == "smoke"
+    per_condition = len(card.eval_seeds) * len(card.test_humans) * card.episodes_per_product
+    assert len(results.records) == 3 * per_condition
+    assert {r["phase"] for r in results.records} == {"pick", "place", "pick_and_place"}
+    assert {r["human"] for r in results.records} == set(card.test_humans)
+    curves = (results.training or {})["curves"]["0"]
+    assert [row["gradient_steps"] for row in curves["pick"]] == [150, 300]  # an evaluation per epoch
+    assert {"eval_success", "eval_return"} <= set(curves["place"][0])
+    run_dir = out / algo / "cobot_pick_place" / "mixed" / "smoke" / "seed0"
+    header = (run_dir / "pick" / "curve.csv").read_text().splitlines()[0]
+    assert header.startswith("epoch,gradient_steps,eval_success,eval_return")
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["datasets"]["place"]["card"]["episodes"] == 12 and "commit" in config
+    assert not (run_dir / "pick" / "checkpoint").exists()  # removed once the phase is done
 
-    # Started again, the finished run is reused: same records, no training.
-    again = run("--algo", "sac", "--seeds", "0", "--out", str(out), "--no-progress")
+    # Started again, the finished run is reused: same records, neither trained nor evaluated again.
+    finished = (run_dir / "eval.json").stat().st_mtime_ns
+    again = run("--algo", algo, "--seeds", "0", "--out", str(out), "--no-progress")
     assert again.returncode == 0, again.stderr
-    first = load_results(out / "submissions" / "sac_mixed_cobot_pick_place_smoke.json")
-    assert (
-        first.records == load_results(out / "submissions" / "sac_mixed_cobot_pick_place_smoke.json").records
-    )
+    assert load_results(path).records == results.records
+    assert (run_dir / "eval.json").stat().st_mtime_ns == finished
     paths = build_leaderboard(out / "submissions", tmp_path / "leaderboards")
     table = next(p for p in paths if p.suffix == ".md").read_text()
-    assert all(method in table for method in names.values())
+    assert method in table
 
 
 @pytest.mark.parametrize("algo", ["sac", "bc"])

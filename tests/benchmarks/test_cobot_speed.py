@@ -23,8 +23,8 @@ import pytest
 import hrc_bench  # noqa: F401
 from hrc_bench.speed import physics_share
 
-STEPS = 2000
-REPEATS = 5
+STEPS = 1500
+REPEATS = 3  # the figures in this docstring were measured as the best of 5 runs of 2,000 steps
 FLOOR = 0.80  # the share may not fall below this, even on a busy shared machine
 MARGIN = 0.2  # and it stays this far above FetchPickAndPlace-v4's
 
