@@ -28,21 +28,12 @@ import pytest
 
 import hrc_bench  # noqa: F401
 from hrc_bench.fusion import KalmanFusion, PerformanceRule
-from hrc_bench.speed import physics_share
 
-STEPS = 1500
-REPEATS = 3  # the figures in this docstring were measured as the best of 5 runs of 2,000 steps
+from .physics import best_share, compare_with_fetch
+
 FLOOR = 0.80  # the share may not fall below this, even on a busy shared machine
 MARGIN = 0.15  # and it stays this far above FetchPickAndPlace-v4's
 FUSION_SHARE = 0.05
-
-
-def best_share(env_id: str, repeats: int = REPEATS, **kwargs) -> dict:
-    """The best of ``repeats`` measurements (the one least disturbed by the rest of the machine)."""
-    env = gym.make(env_id, **kwargs)
-    runs = [physics_share(env, STEPS, seed=i) for i in range(repeats)]
-    env.close()
-    return max(runs, key=lambda r: r["share"])
 
 
 @pytest.mark.parametrize(
@@ -60,18 +51,7 @@ def test_physics_share(benchmark, kwargs):
     )
     benchmark.extra_info.update(ours)
     line = f"\nTeleopAssist ({kwargs}): share {ours['share']:.3f}, {ours['env_steps_per_s']:,.0f} env steps/s"
-    try:
-        import gymnasium_robotics
-
-        gym.register_envs(gymnasium_robotics)
-        fetch = best_share("FetchPickAndPlace-v4", repeats=2)
-        benchmark.extra_info.update(fetch_share=fetch["share"], fetch_steps_per_s=fetch["env_steps_per_s"])
-        line += (
-            f"; FetchPickAndPlace-v4: share {fetch['share']:.3f}, {fetch['env_steps_per_s']:,.0f} env steps/s"
-        )
-        assert ours["share"] > fetch["share"] + MARGIN
-    except ImportError:
-        line += "; gymnasium-robotics not installed: no FetchPickAndPlace-v4 reference"
+    line = compare_with_fetch(benchmark, ours, line, MARGIN)
     print(line)
     assert ours["share"] >= FLOOR
 

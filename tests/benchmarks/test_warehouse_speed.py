@@ -16,23 +16,13 @@ CI machine; it is a ratio, never an absolute time.
 
 from __future__ import annotations
 
-import gymnasium as gym
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench.speed import physics_share
 
-STEPS = 1500
-REPEATS = 3  # the figures in this docstring were measured as the best of 5 runs of 2,000 steps
+from .physics import best_share, compare_with_fetch
+
 FLOOR = 0.75  # the strict share may not fall below this, even on a busy shared machine
-
-
-def best_share(task: str, repeats: int = REPEATS, loop: bool = False, **kwargs) -> dict:
-    """The best of ``repeats`` measurements (the one least disturbed by the rest of the machine)."""
-    env = gym.make(task, **kwargs)
-    runs = [physics_share(env, STEPS, seed=i, loop=loop) for i in range(repeats)]
-    env.close()
-    return max(runs, key=lambda r: r["share"])
 
 
 @pytest.mark.parametrize("human", [None, "casual"])
@@ -46,17 +36,6 @@ def test_physics_share(benchmark, human):
         f"\nWarehouseCollect (human={human}): share {ours['share']:.3f} (separate calls {loop['share']:.3f}), "
         f"{ours['env_steps_per_s']:,.0f} env steps/s"
     )
-    try:
-        import gymnasium_robotics
-
-        gym.register_envs(gymnasium_robotics)
-        fetch = best_share("FetchPickAndPlace-v4", repeats=1)
-        benchmark.extra_info.update(fetch_share=fetch["share"], fetch_steps_per_s=fetch["env_steps_per_s"])
-        line += (
-            f"; FetchPickAndPlace-v4: share {fetch['share']:.3f}, {fetch['env_steps_per_s']:,.0f} env steps/s"
-        )
-        assert ours["share"] > fetch["share"] + 0.15
-    except ImportError:
-        line += "; gymnasium-robotics not installed: no FetchPickAndPlace-v4 reference"
+    line = compare_with_fetch(benchmark, ours, line, 0.15)
     print(line)
     assert ours["share"] >= FLOOR
