@@ -146,7 +146,8 @@ def spot_check(results: Results, at_most: int | None = None) -> list[int]:
     first = sorted(strata.values())
     if len(first) >= at_most:
         return [first[k] for k in np.linspace(0, len(first) - 1, at_most).round().astype(int)]
-    rest = [i for i in chosen if i not in set(first)]
+    taken = set(first)
+    rest = [i for i in chosen if i not in taken]
     spread = np.linspace(0, len(rest) - 1, at_most - len(first)).round().astype(int)
     return sorted(first + [rest[k] for k in spread])
 
