@@ -7,14 +7,7 @@
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
-SEEDS  ?= 0-4          # train seeds of `make full` (the task card's five)
-SMOKE_SEEDS ?= 0-2     # `make smoke` trains three, to stay within a few minutes on two cores
 JOBS   ?= auto         # processes `make test` runs the tests in (one per core)
-TASK   := HRC/LetterAssembly-v0
-WAREHOUSE := HRC/WarehouseCollect-v0
-STATION := HRC/StationAssistSmall-v0
-COBOT  := HRC/CobotPickPlace-v0
-TELEOP := HRC/TeleopAssist-v0
 export MINARI_DATASETS_PATH ?= $(CURDIR)/runs/minari
 
 .PHONY: setup smoke full test lint docs docs-figure clean
@@ -29,47 +22,15 @@ $(BIN)/.installed: pyproject.toml
 
 setup: $(BIN)/.installed
 
+# The main job: baselines/run_all.py runs its jobs (dataset builds, baselines, reference
+# policies) one per core at a time, each into runs/<budget>/logs/<job>.log; `--list` shows them.
 smoke: setup
-	$(BIN)/hrc-bench datasets build --task $(TASK)
-	$(BIN)/python baselines/dqfd.py --task $(TASK) --seeds $(SMOKE_SEEDS) --budget smoke --out runs/smoke
-	$(BIN)/python baselines/dqfd.py --algo dqn --task $(TASK) --seeds $(SMOKE_SEEDS) --budget smoke --out runs/smoke
-	$(BIN)/python baselines/anchors.py --task $(TASK) --out runs/smoke
-	$(BIN)/python baselines/td3.py --task $(WAREHOUSE) --budget smoke --out runs/smoke
-	$(BIN)/python baselines/td3_human.py --task $(WAREHOUSE) --budget smoke --out runs/smoke
-	$(BIN)/python baselines/anchors.py --task $(WAREHOUSE) --out runs/smoke
-	$(BIN)/hrc-bench datasets build --task $(STATION)
-	$(BIN)/python baselines/cnn.py --task $(STATION) --train D1 --val D3 --test D4 --budget smoke --seeds 0 --out runs/smoke
-	$(BIN)/python baselines/cnn.py --task $(STATION) --reference hold random oracle --out runs/smoke
-	$(BIN)/hrc-bench datasets build --task $(COBOT)
-	$(BIN)/python baselines/cql_sac.py --task $(COBOT) --dataset mixed --seeds 0 --budget smoke --out runs/smoke
-	$(BIN)/python baselines/tqc_her.py --task $(TELEOP) --mode reach --seeds 0 --budget smoke --out runs/smoke
+	$(BIN)/python baselines/run_all.py --budget smoke
 	$(BIN)/hrc-bench leaderboard build --submissions runs/smoke/submissions --out runs/smoke/leaderboard --print
 
 full: setup
-	$(BIN)/hrc-bench datasets build --task $(TASK)
-	$(BIN)/python baselines/dqfd.py --task $(TASK) --seeds $(SEEDS) --budget full --out runs/full --publish
-	$(BIN)/python baselines/dqfd.py --algo dqn --task $(TASK) --seeds $(SEEDS) --budget full --out runs/full --publish
-	$(BIN)/python baselines/anchors.py --task $(TASK) --out runs/full --publish
-	$(BIN)/python baselines/td3.py --task $(WAREHOUSE) --budget full --out runs/full --publish
-	$(BIN)/python baselines/td3_human.py --task $(WAREHOUSE) --budget full --out runs/full --publish
-	$(BIN)/python baselines/anchors.py --task $(WAREHOUSE) --out runs/full --publish
-	$(BIN)/hrc-bench datasets build --task $(STATION)
-	$(BIN)/python baselines/cnn.py --task $(STATION) --reference hold random oracle --out runs/full --publish
-	$(BIN)/python baselines/cnn.py --task $(STATION) --train D1 --val D3 --test D4 --budget full --out runs/full --publish
-	$(BIN)/python baselines/cnn.py --task $(STATION) --train D1 D2 --val D3 --test D4 --budget full --out runs/full --publish
-	$(BIN)/hrc-bench datasets build --task $(COBOT)
-	$(BIN)/python baselines/cql_sac.py --task $(COBOT) --dataset mixed --seeds $(SEEDS) --budget full --out runs/full --publish
-	$(BIN)/python baselines/cql_sac.py --algo sac --task $(COBOT) --dataset mixed --seeds $(SEEDS) --budget full --out runs/full --publish
-	$(BIN)/python baselines/cql_sac.py --algo bc --task $(COBOT) --dataset mixed --seeds $(SEEDS) --budget full --out runs/full --publish
-	$(BIN)/python baselines/anchors.py --task $(COBOT) --out runs/full --publish
-	$(BIN)/python baselines/tqc_her.py --task $(TELEOP) --mode reach --seeds $(SEEDS) --budget full --out runs/full --publish
-	$(BIN)/python baselines/tqc_her.py --task $(TELEOP) --mode pick_and_place --references-only --budget full --out runs/full --publish
+	$(BIN)/python baselines/run_all.py --budget full --publish
 	$(BIN)/hrc-bench leaderboard build --print
-	$(BIN)/python baselines/plot_letter_assembly.py --runs runs/full --out docs/letter_assembly_training.png
-	$(BIN)/python baselines/plot_warehouse_collect.py --runs runs/full --out docs/warehouse_collect_training.png
-	$(BIN)/hrc-bench compare leaderboards/submissions/cql_sac_mixed_cobot_pick_place_full.json \
-	  leaderboards/submissions/sac_mixed_cobot_pick_place_full.json --out leaderboards/cobot_pick_place_cql_vs_sac.json
-	$(BIN)/python baselines/plot_cobot_pick_place.py --results leaderboards/submissions --out docs/cobot_pick_place_training.png
 
 # The tests spread over the cores (pytest-xdist); the speed benchmarks then run alone, as they
 # time the machine. `JOBS=0 make test` runs the tests in this one process.

@@ -145,7 +145,10 @@ def evaluate(
     """Evaluate ``policy`` under the protocol; return one flat record per episode.
 
     ``humans`` defaults to the card's evaluation humans (its held-out test profiles unless it
-    names ``eval_humans``); ``env_id`` to the card's task.
+    names ``eval_humans``); ``env_id`` to the card's task. A policy with ``batched = True``
+    and an ``act_batch`` method has all the episodes run side by side and acts on a batch of
+    observations per step (a network's forward pass then serves every episode at once); the
+    records are the same as one by one.
     """
     card = load_card(card) if isinstance(card, str) else card
     env_id = env_id or card.id
@@ -155,32 +158,79 @@ def evaluate(
     probe.close()
     humans = eval_humans(card, env_id) if humans is None else humans
     plan = list(episodes(card, humans, None if products is None else tuple(products)))
-    envs: dict[str, gym.Env] = {}
+    if getattr(policy, "batched", False):
+        rolled = _run_lockstep(env_id, plan, policy, card, progress=progress, policy_id=policy_id)
+    else:
+        rolled = _run_one_by_one(env_id, plan, policy, card, progress=progress, policy_id=policy_id)
     records = []
-    for ep in tqdm(plan, desc=f"evaluate {policy_id}", disable=not progress, unit="ep"):
-        if ep.human not in envs:
-            envs[ep.human] = gym.make(env_id, human=ep.human)
-        options = None if ep.product is None else {card.condition: ep.product}
-        episode = run_episode(envs[ep.human], policy, ep.reset_seed, options)
-        info = episode.info
+    for ep, (ret, length, info, actions) in zip(plan, rolled, strict=True):
         record = episode_record(
-            card,
-            env_id,
-            ep,
-            policy_id,
-            train_seed,
-            episode.ret,
-            episode.length,
-            info.get("is_success", False),
+            card, env_id, ep, policy_id, train_seed, ret, length, info.get("is_success", False)
         )
         for metric in (card.primary_metric, *card.secondary_metrics):
             if metric not in record and metric in info:
                 record[metric] = info[metric]
-        record.update(action_log(episode.actions))
+        record.update(action_log(actions))
         records.append(record)
+    return records
+
+
+_Rolled = tuple[float, int, dict[str, Any], list[Any]]  # return, length, last info, actions
+
+
+def _options(card: TaskCard, ep: EvalEpisode) -> dict[str, Any] | None:
+    return None if ep.product is None else {card.condition: ep.product}
+
+
+def _run_one_by_one(
+    env_id: str, plan: list[EvalEpisode], policy: Any, card: TaskCard, *, progress: bool, policy_id: str
+) -> list[_Rolled]:
+    envs: dict[str, gym.Env] = {}
+    rolled = []
+    for ep in tqdm(plan, desc=f"evaluate {policy_id}", disable=not progress, unit="ep"):
+        if ep.human not in envs:
+            envs[ep.human] = gym.make(env_id, human=ep.human)
+        episode = run_episode(envs[ep.human], policy, ep.reset_seed, _options(card, ep))
+        rolled.append((episode.ret, episode.length, episode.info, episode.actions))
     for env in envs.values():
         env.close()
-    return records
+    return rolled
+
+
+def _run_lockstep(
+    env_id: str, plan: list[EvalEpisode], policy: Any, card: TaskCard, *, progress: bool, policy_id: str
+) -> list[_Rolled]:
+    """All episodes of the plan side by side, one env each; the policy acts on all at once.
+
+    For a policy with ``batched = True``: ``policy.act_batch(observations)`` maps a stacked
+    batch of observations to one action each, and is stateless (no ``reset``). Each episode
+    meets exactly what it would one by one: its own env, reset seed and actions.
+    """
+    envs = [gym.make(env_id, human=ep.human) for ep in plan]
+    obs = [
+        env.reset(seed=ep.reset_seed, options=_options(card, ep))[0]
+        for env, ep in zip(envs, plan, strict=True)
+    ]
+    rets = [0.0] * len(plan)
+    infos: list[dict[str, Any]] = [{} for _ in plan]
+    actions: list[list[Any]] = [[] for _ in plan]
+    active = list(range(len(plan)))
+    bar = tqdm(total=len(plan), desc=f"evaluate {policy_id}", disable=not progress, unit="ep")
+    while active:
+        chosen = policy.act_batch(np.stack([obs[i] for i in active]))
+        still = []
+        for i, action in zip(active, chosen, strict=True):
+            actions[i].append(logged(action))
+            obs[i], reward, terminated, truncated, infos[i] = envs[i].step(action)
+            rets[i] += float(reward)
+            if terminated or truncated:
+                envs[i].close()
+                bar.update()
+            else:
+                still.append(i)
+        active = still
+    bar.close()
+    return [(rets[i], len(actions[i]), infos[i], actions[i]) for i in range(len(plan))]
 
 
 def episode_record(

@@ -91,6 +91,39 @@ def test_keeps_the_best_validation_parameters(tmp_path):
     assert accuracy(again, images, labels) == history["best_val"]
 
 
+def test_pooling_before_relu_is_the_studys_conv_relu_pool():
+    """The blocks pool before the ReLU (cheaper); the values and the gradients are those of conv, ReLU, pool."""
+    torch.manual_seed(0)
+    model = StationCNN(48, 128, 5)
+    layers = list(model.features)
+    study = torch.nn.Sequential(
+        *[m for i in range(0, len(layers), 3) for m in (layers[i], layers[i + 2], layers[i + 1])]
+    )
+    assert [type(m) for m in study[:3]] == [torch.nn.Conv2d, torch.nn.ReLU, torch.nn.MaxPool2d]
+    # flat regions, like the rendered table, make ties in the pooling windows
+    images = torch.zeros(4, 48, 128, 3, dtype=torch.uint8)
+    images[:, 10:30, 20:90] = torch.randint(0, 255, (4, 1, 1, 3), dtype=torch.uint8)
+    images[2:] = torch.randint(0, 255, (2, 48, 128, 3), dtype=torch.uint8)
+    x = model.normalize(images)
+    ours, theirs = model.features(x), study(x)
+    assert torch.equal(ours, theirs)
+    ours.square().sum().backward()
+    ours_grads = [p.grad.clone() for p in model.features.parameters()]
+    model.zero_grad()
+    study(x).square().sum().backward()
+    assert all(torch.equal(a, p.grad) for a, p in zip(ours_grads, model.features.parameters(), strict=True))
+
+
+def test_the_policy_on_a_batch_acts_as_on_each_image():
+    torch.manual_seed(1)
+    policy = CNNPolicy(StationCNN(48, 128, 5))
+    env = gym.make(SMALL)
+    images = np.stack([env.reset(seed=s)[0] for s in range(3)] + [env.step(1)[0] for _ in range(5)])
+    batch = policy.act_batch(images)
+    assert batch.dtype == np.int64 and batch.shape == (8,)
+    assert batch.tolist() == [int(policy(image)) for image in images]
+
+
 def test_learns_at_the_smoke_budget():
     """On D1 at the card's smoke budget the loss falls well below what the label frequencies alone give."""
     budget = load_card(SMALL).budget("smoke")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import gymnasium
 import numpy as np
 
 import hrc_bench
@@ -64,3 +65,57 @@ def test_results_file_metadata():
         res["meta"]
     )
     assert res["meta"]["packages"]["hrc-bench"] == hrc_bench.__version__
+
+
+class _UnevenEnv(gymnasium.Env):
+    """Episodes of 2 to 9 steps, drawn from the reset seed; the reward depends on the action."""
+
+    observation_space = gymnasium.spaces.Box(0.0, 1.0, (2,), np.float32)
+    action_space = gymnasium.spaces.Discrete(3)
+    products = ("A", "B", "C")
+
+    def __init__(self, human: str = "x") -> None:
+        self.human = human
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t, self.limit = 0, int(self.np_random.integers(2, 10))
+        return self._obs(), {}
+
+    def _obs(self):
+        return self.np_random.random(2).astype(np.float32)
+
+    def step(self, action):
+        self.t += 1
+        done = self.t >= self.limit
+        return self._obs(), float(action) * 0.5, done, False, {"is_success": done and action == 2}
+
+
+gymnasium.register("Test/Uneven-v0", entry_point=_UnevenEnv)
+
+
+class _ObsHashPolicy:
+    """A deterministic policy of the observation alone, one by one or on a batch."""
+
+    def __init__(self, n: int, batched: bool) -> None:
+        self.n, self.batched, self.batches = n, batched, []
+
+    def __call__(self, obs):
+        return int(np.asarray(obs, dtype=np.float64).sum() * 7.3) % self.n
+
+    def act_batch(self, observations):
+        self.batches.append(len(observations))
+        return [self(o) for o in observations]
+
+
+def test_a_batched_policy_gives_the_records_of_one_by_one():
+    card = load_card("HRC/LetterAssembly-v0")
+    plan = dict(card=card, policy_id="hash", env_id="Test/Uneven-v0")
+    one_by_one = protocol.evaluate(_ObsHashPolicy(3, batched=False), **plan)
+    batched = _ObsHashPolicy(3, batched=True)
+    side_by_side = protocol.evaluate(batched, **plan)
+    assert side_by_side == one_by_one
+    lengths = [r["length"] for r in one_by_one]
+    assert len(set(lengths)) > 3 and len({r["return"] for r in one_by_one}) > 3
+    # every episode was in the first batch, and each later batch holds the episodes still running
+    assert batched.batches == [sum(1 for x in lengths if x > t) for t in range(max(lengths))]

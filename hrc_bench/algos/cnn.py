@@ -55,7 +55,9 @@ class StationCNN(nn.Module):
         layers: list[nn.Module] = []
         channels = 3
         for filters in FILTERS:
-            layers += [nn.Conv2d(channels, filters, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, ceil_mode=True)]
+            # max-pooling before ReLU: the same values and gradients (ReLU is monotone), on a
+            # quarter of the activations
+            layers += [nn.Conv2d(channels, filters, 3, padding=1), nn.MaxPool2d(2, ceil_mode=True), nn.ReLU()]
             channels = filters
         self.features = nn.Sequential(*layers)
         with torch.no_grad():
@@ -212,6 +214,8 @@ class CNNPolicy:
     """The trained CNN as the controller: the most probable behaviour for each camera image (10 Hz)."""
 
     privileged = False
+    batched = True
+    """``evaluate`` runs the episodes side by side and calls :meth:`act_batch` (one forward pass)."""
 
     def __init__(self, model: StationCNN) -> None:
         self.model = model.eval()
@@ -222,3 +226,8 @@ class CNNPolicy:
     @torch.no_grad()
     def __call__(self, obs: np.ndarray) -> np.int64:
         return np.int64(self.model(_tensor(obs[None])).argmax(1).item())
+
+    @torch.no_grad()
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        """The most probable behaviour for each image of a batch (``(n, H, W, 3)`` uint8)."""
+        return self.model(_tensor(observations)).argmax(1).numpy().astype(np.int64)
