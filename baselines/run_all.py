@@ -103,7 +103,9 @@ def plan(budget: str, out: str, publish: bool) -> list[Job]:
                     cost["cnn"],
                 )
             )
-    jobs.append(Job("cobot-data", (cli, "datasets", "build", "--task", COBOT), cost=115))
+    # smoke trains on the mixed tier only, so builds only that one (both sub-tasks)
+    tiers = ("--tier", "mixed") if budget == "smoke" else ()
+    jobs.append(Job("cobot-data", (cli, "datasets", "build", "--task", COBOT, *tiers), cost=115))
     algos = ["cql_sac"] if budget == "smoke" else ["cql_sac", "sac", "bc"]
     for algo in algos:
         jobs.append(

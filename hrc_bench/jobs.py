@@ -116,8 +116,22 @@ def run_jobs(
     results: dict[str, JobResult] = {}
     running: dict[str, tuple[subprocess.Popen[bytes], float, IO[bytes]]] = {}
     pending = list(jobs)
-    bar = tqdm(total=len(jobs), desc="jobs", unit="job", disable=not progress, file=sys.stderr)
-    say = echo or bar.write
+    # The bar (jobs done, and how long each running one has run) only on a terminal: in a log
+    # its redraws would bury the start and end lines.
+    bar = tqdm(
+        total=len(jobs),
+        desc="jobs",
+        unit="job",
+        disable=not (progress and sys.stderr.isatty()),
+        file=sys.stderr,
+    )
+    write = echo or bar.write
+    began = time.perf_counter()
+    shown = ""
+
+    def say(line: str) -> None:  # each line stamped with the time since the plan began
+        minutes, seconds = divmod(int(time.perf_counter() - began), 60)
+        write(f"[{minutes:02d}:{seconds:02d}] {line}")
 
     def ready(job: Job) -> bool:
         return all(results.get(dep) is not None and results[dep].status == "ok" for dep in job.after)
@@ -162,9 +176,10 @@ def run_jobs(
                 bar.update()
             if running:
                 now = time.perf_counter()
-                bar.set_postfix_str(
-                    ", ".join(f"{n} {now - s:.0f}s" for n, (_, s, _) in running.items()), refresh=True
-                )
+                postfix = ", ".join(f"{n} {now - s:.0f}s" for n, (_, s, _) in running.items())
+                if postfix != shown:  # redraw once a second, not every poll
+                    bar.set_postfix_str(postfix, refresh=True)
+                    shown = postfix
                 time.sleep(poll_s)
     finally:
         for proc, _, stream in running.values():  # interrupted: stop the children too
