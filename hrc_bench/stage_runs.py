@@ -153,11 +153,15 @@ def _stage_loop(
     extra: Any = None,
 ) -> dict[str, Any]:
     """Learn stage after stage, validating after each and keeping the best; checkpoint every stage."""
+    from stable_baselines3.common.logger import Logger
     from tqdm.auto import tqdm
 
     bar = tqdm(
         total=n_stages, initial=state["stage"], desc=desc, unit="stage", disable=not progress, leave=False
     )
+    if not model._custom_logger:
+        # records in memory, no folder: SB3's default logger makes an empty one under /tmp per run
+        model.set_logger(Logger(folder=None, output_formats=[]))
     while state["stage"] < n_stages:
         start = time.perf_counter()
         model.learn(stage_steps, reset_num_timesteps=False, progress_bar=False)

@@ -725,3 +725,13 @@ def test_fine_tune_goes_on_online_from_the_offline_buffer():
     assert model.num_timesteps == 30
     assert model.replay_buffer.size() == n + 30  # offline data kept, online data appended
     assert model._n_updates == 10 + 30  # trained from the first online step on
+
+
+def test_offline_training_leaves_nothing_in_the_temporary_folder(tmp_path: Path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    sac = SAC("MlpPolicy", make_env(), seed=0, device="cpu", batch_size=32, policy_kwargs=SMALL)
+    load_offline_data(sac, transitions_from_episodes(dataset(2, 0.2)))
+    train_offline(sac, 5, epoch_length=5)
+    assert sac._n_updates == 5 and not list(tmp_path.glob("SB3-*"))

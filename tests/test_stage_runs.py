@@ -146,3 +146,14 @@ def test_setup_ii_resumes_after_a_crash(finished_copy, monkeypatch):
     )
     run = json.loads(with_help.read_text())["training"]["runs"]["0"]
     assert [s["stage"] for s in run["stages"]] == [1, 2]  # stage 1 kept, only stage 2 trained again
+
+
+def test_a_run_leaves_nothing_in_the_temporary_folder(tmp_path, monkeypatch):
+    """SB3's default logger makes an empty SB3-<date> folder under /tmp for every learn(); runs set their own."""
+    import tempfile
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    stage_runs.run_setup_i(TASK, [0], "smoke", tmp_path / "runs", progress=False, override=TINY)
+    assert not list(scratch.glob("SB3-*"))

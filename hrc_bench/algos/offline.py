@@ -29,6 +29,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.utils import configure_logger, set_random_seed
@@ -350,8 +351,13 @@ def train_offline(
     if model.replay_buffer is None or model.replay_buffer.size() == 0:
         raise ValueError("the replay buffer is empty; fill it first with load_offline_data(model, dataset)")
     if not hasattr(model, "_logger"):
-        # train() records to the logger, which learn() would otherwise set up first.
-        model.set_logger(configure_logger(model.verbose, model.tensorboard_log, "offline"))
+        # train() records to the logger, which learn() would otherwise set up first. Without
+        # tensorboard it keeps the records in memory: SB3's default would make an empty folder
+        # under /tmp for every run.
+        if model.tensorboard_log is None:
+            model.set_logger(Logger(folder=None, output_formats=[]))
+        else:
+            model.set_logger(configure_logger(model.verbose, model.tensorboard_log, "offline"))
     batch_size = model.batch_size if batch_size is None else batch_size
     start = model._n_updates
     total = start + gradient_steps if total_gradient_steps is None else total_gradient_steps
