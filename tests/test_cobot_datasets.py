@@ -87,7 +87,8 @@ def test_a_dataset_of_another_env_version_or_protocol_revision_is_refused(monkey
     meta["env_spec"] = meta["env_spec"].replace(TASK, "HRC/CobotPickPlace-v1")
     path.write_text(json.dumps(meta))
     with pytest.raises(
-        ValueError, match=rf"built for HRC/CobotPickPlace-v1 \(pick, protocol revision 1\), not {TASK}"
+        ValueError,
+        match=rf"built for HRC/CobotPickPlace-v1 \(pick, protocol revision {real.revision}\), not {TASK}",
     ):
         cobot_datasets.load(TASK, "expert", "pick")
 

@@ -34,9 +34,19 @@ def test_sb3_check_env(human):
     sb3_checker.check_env(gym.make(TASK, human=human).unwrapped, warn=True)
 
 
+@pytest.mark.parametrize(("phase", "steps"), [("pick", 40), ("place", 40), ("pick_and_place", 80)])
+def test_each_phase_lasts_its_studys_steps(phase, steps):
+    """The study's 40 steps per sub-task; the chain gets both sub-tasks' 80, under the one registered env."""
+    env = gym.make(TASK)
+    for seed in (0, 1):
+        env.reset(seed=seed, options={"phase": phase})
+        truncations = [env.step(np.zeros(7, np.float32))[3] for _ in range(steps)]
+        assert truncations == [False] * (steps - 1) + [True]  # the arm holds still: no success
+
+
 def test_spaces_and_registration():
     env = gym.make(TASK)
-    assert env.spec.max_episode_steps == 40 and env.spec.kwargs == {"phase": "pick_and_place"}
+    assert env.spec.max_episode_steps == 80 and env.spec.kwargs == {"phase": "pick_and_place"}
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (7,), np.float32)
     assert env.observation_space.shape == (22,) and env.observation_space.dtype == np.float32
     u = env.unwrapped

@@ -22,6 +22,8 @@ from hrc_bench.envs.common import episode_human_rng, offscreen_renderer
 from hrc_bench.humans.gesture_supervisor import FIST, PALM, GestureSupervisor, GestureSupervisorProfile
 
 PHASES = ("pick", "place", "pick_and_place")
+PHASE_STEPS = {"pick": 40, "place": 40, "pick_and_place": 80}
+"""Steps an episode of each phase lasts at most: the study's 40 per sub-task (4 s at 10 Hz), 80 for the chain."""
 
 TIMESTEP = 0.005
 """Physics timestep (s); see ``## Physics`` of :class:`CobotPickPlaceEnv` for why this one."""
@@ -259,8 +261,10 @@ class CobotPickPlaceEnv(gym.Env):
     Terminated with ``info["is_success"]`` when the phase is done: pick, the block held at its
     lift height; place and pick_and_place, the block resting (centre below 3 cm) within 3 cm
     of the target and released. Terminated as a failure when the robot touches the person's
-    hand or the block falls off the table. Truncated at 40 steps by the registered
-    ``TimeLimit`` (the study's evaluation episodes; the env itself never truncates).
+    hand or the block falls off the table. Truncated by the env when the phase's steps run
+    out (``PHASE_STEPS``): 40 for ``pick`` and for ``place``, the study's evaluation episodes
+    of each sub-task (4 s at 10 Hz), and 80 for ``pick_and_place``, 40 per sub-task. The
+    registered ``TimeLimit`` (80) is then only a guard.
     ``info["picked"]``, ``info["held"]``, ``info["safety_cost"]`` (costs so far) and
     ``info["completion_time"]`` (seconds so far: the completion time of a successful episode)
     describe the episode.
@@ -389,6 +393,7 @@ class CobotPickPlaceEnv(gym.Env):
         self._human_rng: np.random.Generator | None = None
         self._renderer: Any = None
         self._episode_phase = self.phase
+        self._step_limit = PHASE_STEPS[self.phase]
         self._reset_episode_state()
 
         self.action_space = spaces.Box(-1.0, 1.0, (7,), dtype=np.float32)
@@ -469,6 +474,7 @@ class CobotPickPlaceEnv(gym.Env):
             raise ValueError(f"unknown reset options {sorted(unknown)}; the env takes 'phase'")
         phase = self._check_phase(options.get("phase", self.phase))
         self._episode_phase = phase
+        self._step_limit = PHASE_STEPS[phase]
         if self.supervisor is not None:
             self._human_rng = episode_human_rng(self, seed, self._human_rng)
             self.supervisor.reset(self._human_rng)
@@ -610,6 +616,9 @@ class CobotPickPlaceEnv(gym.Env):
         cost_hand = 1.0 if touched_hand else 0.0
         self._safety_cost += cost_motion + cost_hand
         terminated = success or touched_hand or oz < -0.05
+        truncated = (
+            self._steps >= self._step_limit
+        )  # as gymnasium's TimeLimit: even on the last step's termination
         obs = self._observe()
         if supervisor is not None:
             human = {
@@ -648,7 +657,7 @@ class CobotPickPlaceEnv(gym.Env):
             "human": human,
         }
         reward = r_grasp + r_lift + r_progress + r_place + r_collision + r_drop + r_motion
-        return obs, reward, terminated, False, info
+        return obs, reward, terminated, truncated, info
 
     # -- state -------------------------------------------------------------------------------------
     def _read_state(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
