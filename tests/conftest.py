@@ -17,3 +17,15 @@ import pytest
 def _minari_root(tmp_path, monkeypatch):
     """Each test gets its own Minari datasets folder: nothing is read from, or written to, the user's."""
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _sb3_logs(tmp_path_factory):
+    """SB3's default logger makes a folder per learn() under /tmp; the tests' go in their own temporary one."""
+    previous = os.environ.get("SB3_LOGDIR")
+    os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3"))
+    yield
+    if previous is None:
+        os.environ.pop("SB3_LOGDIR", None)
+    else:
+        os.environ["SB3_LOGDIR"] = previous

@@ -731,6 +731,7 @@ def test_offline_training_leaves_nothing_in_the_temporary_folder(tmp_path: Path,
     import tempfile
 
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)  # the conftest's, which SB3 would use instead
     sac = SAC("MlpPolicy", make_env(), seed=0, device="cpu", batch_size=32, policy_kwargs=SMALL)
     load_offline_data(sac, transitions_from_episodes(dataset(2, 0.2)))
     train_offline(sac, 5, epoch_length=5)

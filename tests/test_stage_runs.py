@@ -155,5 +155,6 @@ def test_a_run_leaves_nothing_in_the_temporary_folder(tmp_path, monkeypatch):
     scratch = tmp_path / "tmp"
     scratch.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)  # the conftest's, which SB3 would use instead
     stage_runs.run_setup_i(TASK, [0], "smoke", tmp_path / "runs", progress=False, override=TINY)
     assert not list(scratch.glob("SB3-*"))
