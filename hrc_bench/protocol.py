@@ -147,8 +147,10 @@ def evaluate(
     ``humans`` defaults to the card's evaluation humans (its held-out test profiles unless it
     names ``eval_humans``); ``env_id`` to the card's task. A policy with ``batched = True``
     and an ``act_batch`` method has all the episodes run side by side and acts on a batch of
-    observations per step (a network's forward pass then serves every episode at once); the
-    records are the same as one by one.
+    observations per step (a network's forward pass then serves every episode at once). The
+    records are those of one by one as long as ``act_batch`` gives each observation the action
+    the policy gives it alone (the CNN's argmax does; a network's float actions may differ in
+    their last bits with the batch size, so such policies stay one by one).
     """
     card = load_card(card) if isinstance(card, str) else card
     env_id = env_id or card.id

@@ -616,9 +616,8 @@ class CobotPickPlaceEnv(gym.Env):
         cost_hand = 1.0 if touched_hand else 0.0
         self._safety_cost += cost_motion + cost_hand
         terminated = success or touched_hand or oz < -0.05
-        truncated = (
-            self._steps >= self._step_limit
-        )  # as gymnasium's TimeLimit: even on the last step's termination
+        # as gymnasium's TimeLimit did: truncated on the last step even if it also terminates
+        truncated = self._steps >= self._step_limit
         obs = self._observe()
         if supervisor is not None:
             human = {
