@@ -116,11 +116,19 @@ def test_pooling_before_relu_is_the_studys_conv_relu_pool():
 
 def test_the_policy_on_a_batch_acts_as_on_each_image():
     torch.manual_seed(1)
-    policy = CNNPolicy(StationCNN(48, 128, 5))
+    model = StationCNN(48, 128, 5)
+    with torch.no_grad():  # without its biases an untrained head's choice depends on the image
+        for layer in model.head:
+            if isinstance(layer, torch.nn.Linear):
+                layer.bias.zero_()
+    policy = CNNPolicy(model)
     env = gym.make(SMALL)
     images = np.stack([env.reset(seed=s)[0] for s in range(3)] + [env.step(1)[0] for _ in range(5)])
+    noise = np.random.default_rng(0).integers(0, 256, (8, *images.shape[1:]), dtype=np.uint8)
+    images = np.concatenate([images, noise])
     batch = policy.act_batch(images)
-    assert batch.dtype == np.int64 and batch.shape == (8,)
+    assert batch.dtype == np.int64 and batch.shape == (16,)
+    assert len(set(batch.tolist())) > 1  # different images, different actions: the order matters
     assert batch.tolist() == [int(policy(image)) for image in images]
 
 
