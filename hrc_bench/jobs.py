@@ -134,7 +134,7 @@ def run_jobs(
         write(f"[{minutes:02d}:{seconds:02d}] {line}")
 
     def ready(job: Job) -> bool:
-        return all(results.get(dep) is not None and results[dep].status == "ok" for dep in job.after)
+        return all(dep in results and results[dep].status == "ok" for dep in job.after)
 
     def blocked(job: Job) -> list[str]:
         return [d for d in job.after if d in results and results[d].status != "ok"]
@@ -142,10 +142,11 @@ def run_jobs(
     try:
         while pending or running:
             for job in list(pending):  # skip what can no longer run
-                if blocked(job):
+                failed = blocked(job)
+                if failed:
                     pending.remove(job)
-                    results[job.name] = JobResult(job.name, "skipped", blocked_by=blocked(job))
-                    say(f"skip  {job.name} (after failed {', '.join(blocked(job))})")
+                    results[job.name] = JobResult(job.name, "skipped", blocked_by=failed)
+                    say(f"skip  {job.name} (after failed {', '.join(failed)})")
                     bar.update()
             startable = sorted((j for j in pending if ready(j)), key=lambda j: -priority[j.name])
             while startable and len(running) < workers:
