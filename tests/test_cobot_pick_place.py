@@ -195,6 +195,40 @@ def test_starting_states_of_the_phases():
         assert 0.045 < placed[20] < 0.052 and np.array_equal(placed[13:16], target)
 
 
+def test_place_starts_from_the_spread_of_grasps_a_pick_leaves():
+    """Revision 3: the place phase's grasps vary (height, tilt, the block off-centre), all held."""
+    env = gym.make(TASK, phase="place")
+    lift = cpp.HALF + cpp.LIFT
+    rows = []
+    for seed in range(60):
+        obs, info = env.reset(seed=seed)
+        assert info["held"]
+        rows.append(obs)
+    obs = np.array(rows)
+    height, tilt, offset = obs[:, 2] - lift, obs[:, 4:6], obs[:, 7:10]
+    lo, hi = cpp.GRASP_HEIGHT
+    assert lo - 0.004 < height.min() < lo + 0.004 and hi - 0.004 < height.max() < hi + 0.004
+    # the tilt quaternion's x, y: sin(angle / 2) about a horizontal axis, at most a roll and a
+    # pitch of GRASP_TILT together (an angle of sqrt(2) GRASP_TILT)
+    tilted = np.hypot(tilt[:, 0], tilt[:, 1])
+    assert 0.03 < tilted.max() < math.sin(math.sqrt(2) * cpp.GRASP_TILT / 2) + 0.005
+    assert tilt.std(axis=0).min() > 0.01
+    horizontal = np.hypot(offset[:, 0], offset[:, 1])
+    assert 0.004 < horizontal.max() < cpp.GRASP_OFFSET + 0.002
+    lo, hi = cpp.GRASP_OFFSET_UP
+    assert offset[:, 2].min() < lo / 2 and offset[:, 2].max() > hi / 2
+    assert offset[:, 2].std() > 0.002 and horizontal.std() > 0.001
+
+
+def test_other_phases_start_as_before_revision_3():
+    """The grasp's draws come after every other draw: pick and chain episodes are unchanged."""
+    env = gym.make(TASK)
+    obs, _ = env.reset(seed=7, options={"phase": "pick_and_place"})
+    placed, _ = env.reset(seed=7, options={"phase": "place"})
+    picked, _ = env.reset(seed=7, options={"phase": "pick"})
+    assert np.array_equal(obs, picked) and np.array_equal(placed[10:13], obs[10:13])
+
+
 @pytest.mark.parametrize("phase", cpp.PHASES)
 @pytest.mark.parametrize("human", [None, "calm"])
 def test_scripted_expert_succeeds_in_every_phase(phase, human):

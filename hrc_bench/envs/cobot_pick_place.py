@@ -61,6 +61,14 @@ LIFT = 0.06
 LIFT_TOLERANCE = 0.01
 PLACE_RADIUS = 0.03
 """Place: the object must rest within this horizontal distance (m) of the target."""
+GRASP_HEIGHT = (-0.005, 0.015)
+"""Place: the gripper starts this far (m) above or below the lift point (a pick ends within it)."""
+GRASP_TILT = 0.08
+"""Place: the gripper starts with roll and pitch within +-0.08 rad of pointing down."""
+GRASP_OFFSET = 0.006
+"""Place: the block starts off-centre in the fingers by up to this much (m) along the pads."""
+GRASP_OFFSET_UP = (-0.004, 0.008)
+"""Place: and this far (m) below or above the grip point."""
 GRIP_OFFSET = 0.02
 """The grip point (site ``robot0:grip``) is 2 cm from the welded gripper link along its axis."""
 
@@ -182,6 +190,16 @@ def orientation(roll: float, pitch: float, yaw: float) -> tuple[float, float, fl
     return _qmul(q, Q_DOWN)
 
 
+def _rotate(q: tuple[float, ...], v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """The vector ``v`` rotated by the unit quaternion ``q``."""
+    _, x, y, z = _qmul(_qmul(q, (0.0, *v)), _conj(q))
+    return x, y, z
+
+
+def _conj(q: tuple[float, ...]) -> tuple[float, float, float, float]:
+    return q[0], -q[1], -q[2], -q[3]
+
+
 def _fold(angle: float) -> float:
     """An angle modulo the cube's quarter-turn symmetry, in [-pi/4, pi/4)."""
     return (angle + _PI / 4) % (_PI / 2) - _PI / 4
@@ -252,8 +270,13 @@ class CobotPickPlaceEnv(gym.Env):
     ## Starting state
     ``phase="pick"``: the gripper open at ``HOME`` (15 cm above the table, between the ranges),
     pointing down; the block resting in the pick range, position and yaw (+-45 deg) uniform.
-    ``phase="place"``: the pick sub-task done: the block held in the closed gripper 6 cm above
-    where it started in the pick range (gripper turned to the block's yaw).
+    ``phase="place"``: the pick sub-task done: the block held in the closed gripper about 6 cm
+    above where it started in the pick range (gripper turned to the block's yaw), with the
+    spread a pick leaves: the gripper -0.5..1.5 cm off that height (``GRASP_HEIGHT``), its roll
+    and pitch uniform in +-0.08 rad (``GRASP_TILT``), the block off-centre in the fingers by
+    up to 6 mm along the pads and -4..8 mm up (``GRASP_OFFSET``, ``GRASP_OFFSET_UP``; the
+    fingers centre it along their closing axis). Chained after a learned pick the place policy
+    meets such grasps (seed 0's CQL-SAC pick: offsets of 3-4 mm std, heights of 6 mm std).
     ``phase="pick_and_place"``: as ``pick``. The target is uniform in the place range. The
     phase is the ``phase`` kwarg, or ``reset(options={"phase": ...})`` for one episode.
 
@@ -321,7 +344,8 @@ class CobotPickPlaceEnv(gym.Env):
     | ``render_size`` | int | 240 | rendered image height and width (pixels) |
 
     ## Version history
-    - v0: initial release.
+    - v0: initial release. Protocol revision 2: each phase truncated at its own steps.
+      Revision 3: the place phase starts from varied grasps (before: one centred, level grasp).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
@@ -496,12 +520,25 @@ class CobotPickPlaceEnv(gym.Env):
         self._show_hand(None, "none")
         cube = (_cos(yaw / 2), 0.0, 0.0, _sin(yaw / 2))
         if phase == "place":
+            # The grasp a pick leaves: the gripper up to GRASP_HEIGHT off the lift point and
+            # tilted up to GRASP_TILT, the block off-centre in the fingers by up to GRASP_OFFSET
+            # along the pads and up or down (drawn after the other phases' draws).
+            low = (GRASP_HEIGHT[0], -GRASP_TILT, -GRASP_TILT, -GRASP_OFFSET, GRASP_OFFSET_UP[0])
+            high = (GRASP_HEIGHT[1], GRASP_TILT, GRASP_TILT, GRASP_OFFSET, GRASP_OFFSET_UP[1])
+            dz, roll, pitch, side, up = (float(v) for v in rng.uniform(low, high))
             # Arrive above the block with the gripper open, then take it in the closed fingers.
             self._object_qpos[:] = (ox + ORIGIN[0], oy + ORIGIN[1], HALF + ORIGIN[2], *cube)
-            self._set_target((ox, oy, HALF + LIFT), 0.0, 0.0, _fold(yaw))
+            grip_yaw = _fold(yaw)
+            self._set_target((ox, oy, HALF + LIFT + dz), roll, pitch, grip_yaw)
             mujoco.mj_step(m, d, round(0.8 / m.opt.timestep))
             gx, gy, gz = self._grip_xpos.tolist()
-            self._object_qpos[:] = (gx, gy, gz, *cube)
+            # The block turns with the gripper; offsets in the gripper's frame (x along the pads,
+            # y the fingers' closing axis, z up).
+            tilt = orientation(roll, pitch, grip_yaw)
+            tilt = _qmul(tilt, _conj(Q_DOWN))
+            block = _qmul(tilt, (_cos((yaw - grip_yaw) / 2), 0.0, 0.0, _sin((yaw - grip_yaw) / 2)))
+            ex, ey, ez = _rotate(tilt, (side, 0.0, up))
+            self._object_qpos[:] = (gx + ex, gy + ey, gz + ez, *block)
             d.qvel[self._object_joint.dofadr[0] : self._object_joint.dofadr[0] + 6] = 0.0
             self._fingers[:] = HALF - 0.0009  # the finger pads touching the block's faces
             self._grip_cmd = 0.0
