@@ -1,7 +1,8 @@
-"""The README's Python examples run as written."""
+"""The README's Python examples run as written, and the results it quotes are the leaderboards'."""
 
 from __future__ import annotations
 
+import csv
 import re
 from pathlib import Path
 
@@ -18,3 +19,35 @@ def test_readme_has_python_examples():
 @pytest.mark.parametrize("code", BLOCKS, ids=[f"block{i}" for i in range(len(BLOCKS))])
 def test_readme_python_block_runs(code):
     exec(compile(code, str(README), "exec"), {"__name__": "readme"})
+
+
+def _leaderboard_rows() -> list[dict[str, str]]:
+    rows: list[dict[str, str]] = []
+    for path in sorted((README.parent / "leaderboards").glob("*.csv")):
+        with path.open(encoding="utf-8", newline="") as f:
+            rows += list(csv.DictReader(f))
+    return rows
+
+
+def test_readme_confidence_intervals_are_leaderboard_rows():
+    """Each 'mean [95% CI low, high]' the README quotes is a generated leaderboard row's, not typed."""
+    quoted = re.findall(r"(\d\.\d\d) \[95% CI (\d\.\d\d), (\d\.\d\d)\]", README.read_text(encoding="utf-8"))
+    assert quoted
+    rows = {
+        (f"{float(r['mean']):.2f}", f"{float(r['mean_ci_low']):.2f}", f"{float(r['mean_ci_high']):.2f}")
+        for r in _leaderboard_rows()
+    }
+    assert [q for q in quoted if q not in rows] == []
+
+
+def test_readme_cobot_figures_are_the_leaderboards():
+    """The CobotPickPlace paragraph's TSR of each method is the leaderboard's mean success."""
+    text = " ".join(
+        README.read_text(encoding="utf-8").split("### HRC/CobotPickPlace-v0")[1].split("###")[0].split()
+    )
+    with (README.parent / "leaderboards" / "cobot_pick_place.csv").open(encoding="utf-8", newline="") as f:
+        mean = {r["method"]: f"{float(r['mean']):.2f}" for r in csv.DictReader(f)}
+    assert f"CQL-SAC's TSR is {mean['CQL-SAC (mixed data)']} [95% CI" in text
+    assert f"SAC offline ({mean['SAC offline (mixed data)']})" in text
+    assert f"behaviour cloning ({mean['Behaviour cloning (mixed data)']})" in text
+    assert f"the {mean['Scripted pick-and-place controller']} of the scripted controller" in text
