@@ -260,26 +260,41 @@ def test_scripted_collector_and_random_policy_anchor_the_task():
 
 
 def test_camera_rays_see_what_the_full_geometry_shows():
-    """The wall faces (planes, cheap to ray-cast) classify every ray as the solid walls would."""
-    env = gym.make(TASK)
+    """The camera rays classify every ray as the solid walls and the floor would.
+
+    They are cast against the walls' inner faces (planes cut to the walls' height) and the boxes
+    only, not the floor: a ray that reaches the floor first passes under the faces and hits
+    nothing, which is the floor's class. Checked along episodes that approach boxes, so rays
+    also pass where removed boxes stood.
+    """
+    env = gym.make(TASK, human="oracle")
     u = env.unwrapped
     m, d = u.model, u.data
     walls = {m.geom(n).id for n in ("wall_north", "wall_south", "wall_east", "wall_west")}
     boxes = {m.geom(f"box{i}").id for i in range(7)}
-    solid = np.array([1, 0, 1, 0, 0, 0], dtype=np.uint8)  # floor and boxes (0), solid walls (2)
+    assert m.geom("floor").group[0] == 2  # rendered, not ray-cast by the camera
+    solid = np.array([1, 0, 1, 0, 0, 0], dtype=np.uint8)  # boxes (0), floor and solid walls (2)
     rng = np.random.default_rng(0)
-    env.reset(seed=0, options={"start": 2})
     geomid = np.zeros(1, dtype=np.int32)
-    checked = 0
-    for step in range(150):
-        env.step(rng.uniform(0, 1, 2).astype(np.float32))
-        if step % 5:
-            continue
-        classes = u.ray_classes()
-        for k, vec in enumerate(u._ray_vec3):
-            mujoco.mj_ray(m, d, u._cam_pos, vec, solid, 1, -1, geomid)
-            g = int(geomid[0])
-            expected = wc.GREEN if g in boxes else wc.GRAY if g in walls else 0
-            assert classes[k] == expected, f"ray {k} at step {step}: {classes[k]} != {expected}"
-            checked += 1
-    assert checked == 30 * wc.CAMERA_COLUMNS * (len(wc.CAMERA_ROW_EDGES) - 1)
+    checked, seen, removed = 0, set(), 0
+    for start in (2, 5):
+        env.reset(seed=start, options={"start": start})
+        for step in range(200):
+            # mostly straight ahead (the helper steers to boxes when the robot stalls), some random
+            action = rng.uniform(0, 1, 2) if step % 3 else np.array([0.9, 0.9])
+            *_, terminated, _, info = env.step(action.astype(np.float32))
+            if step % 4:
+                continue
+            classes = u.ray_classes()
+            for k, vec in enumerate(u._ray_vec3):
+                mujoco.mj_ray(m, d, u._cam_pos, vec, solid, 1, -1, geomid)
+                g = int(geomid[0])
+                expected = wc.GREEN if g in boxes else wc.GRAY if g in walls else 0
+                assert classes[k] == expected, f"ray {k} at step {step}: {classes[k]} != {expected}"
+                seen.add(expected)
+                checked += 1
+            removed = info["total_success"]
+            if terminated:
+                break
+    assert checked >= 80 * wc.CAMERA_COLUMNS * (len(wc.CAMERA_ROW_EDGES) - 1)
+    assert seen == {0, wc.GREEN, wc.GRAY} and removed >= 1

@@ -132,9 +132,12 @@ class WarehouseCollectEnv(gym.Env):
 
     A proximity reading is ``1 - distance / 0.2 m``, and 0 when nothing is within 0.2 m. The
     camera features come from 40 rays (8 columns x 5 rows) cast from the phone camera (50 deg
-    vertical field of view, pitched 25 deg down, so its view spans from the horizon to 50 deg below it) with ``mujoco.mj_multiRay`` and classified by
-    the geom they hit: no OpenGL, bit-identical on every machine. Sensor readings and camera
-    rays use the state of the step's last physics substep (a 20 ms sensor latency).
+    vertical field of view, pitched 25 deg down, so its view spans from the horizon to 50 deg
+    below it) with ``mujoco.mj_multiRay`` and classified by the geom they hit: no OpenGL,
+    bit-identical on every machine. The rays are cast against the boxes and the walls' inner
+    faces only (planes cut to the walls' height); a ray that would stop on the floor passes
+    under the faces and hits nothing, the floor's class. Sensor readings and camera rays use
+    the state of the step's last physics substep (a 20 ms sensor latency).
 
     ## Rewards
     The study's, each term in ``info``: ``reward_approach`` +100 per box approached this step;

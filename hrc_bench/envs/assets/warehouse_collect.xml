@@ -1,6 +1,6 @@
 <!-- HRC/WarehouseCollect-v0: a Robobo-like two-wheeled robot in a 2 x 2 m arena with 7 green boxes.
      Units: metres, kilograms, seconds. Geom groups (0-2 are rendered, 0 and 4 ray-cast by the
-     camera): 0 = the floor and the boxes, 1 = the robot, 2 = the walls' solid boxes, 4 = the
+     camera): 0 = the boxes, 1 = the robot, 2 = the floor and the walls' solid boxes, 4 = the
      walls' inner faces, 5 = boxes already approached.
      Collision bits: 1 = robot, 2 = floor and walls, 4 = boxes; boxes touch only the robot. -->
 <mujoco model="warehouse_collect">
@@ -19,12 +19,16 @@
       <geom type="box" group="2" rgba="0.5 0.5 0.5 1"/>
     </default>
     <!-- What the camera rays see of a wall: its inner face as a plane (a ray test far cheaper than
-         a box's). Exact for this camera: its rays start below the wall tops and never rise, and
-         the floor (also ray-cast) stops those that reach it first. Ray tests treat a plane as
-         the rectangle of its size: 4 x 4 m covers the wall whichever way its axes turn.
+         a box's). Ray tests treat a plane as the rectangle of its size: 4 m along the wall and
+         the wall's 0.2 m height, from the floor up (each face's size names its vertical axis).
+         Exact for this camera: its rays start below the wall tops and never rise. The floor is
+         not ray-cast (it and "nothing" are one class to the camera): a ray that reaches the
+         floor first passes under the faces' lower edge and hits nothing, as it would stop on
+         the floor, and no box lies below the floor: one plane fewer per ray, the same classes
+         (tests/test_warehouse_collect.py checks them against the solid walls and the floor).
          Opaque (rays skip transparent geoms), in group 4 (not rendered). -->
     <default class="wall_face">
-      <geom type="plane" contype="0" conaffinity="0" group="4" size="2 2 0.1" rgba="0.5 0.5 0.5 1"/>
+      <geom type="plane" contype="0" conaffinity="0" group="4" rgba="0.5 0.5 0.5 1"/>
     </default>
     <default class="box">
       <geom type="box" contype="4" conaffinity="1" rgba="0.1 0.75 0.2 1"/>
@@ -40,15 +44,15 @@
   <worldbody>
     <light pos="0 0 3" dir="0 0 -1" diffuse="0.6 0.6 0.6"/>
     <camera name="top" pos="0 0 3.2" xyaxes="1 0 0 0 1 0" fovy="40"/>
-    <geom name="floor" type="plane" size="1.2 1.2 0.05" rgba="0.85 0.83 0.78 1"/>
+    <geom name="floor" type="plane" group="2" size="1.2 1.2 0.05" rgba="0.85 0.83 0.78 1"/>
     <geom name="wall_north" class="wall" pos="0 1.01 0.1" size="1.02 0.01 0.1"/>
     <geom name="wall_south" class="wall" pos="0 -1.01 0.1" size="1.02 0.01 0.1"/>
     <geom name="wall_east" class="wall" pos="1.01 0 0.1" size="0.01 1.0 0.1"/>
     <geom name="wall_west" class="wall" pos="-1.01 0 0.1" size="0.01 1.0 0.1"/>
-    <geom name="face_north" class="wall_face" pos="0 1 0.1" zaxis="0 -1 0"/>
-    <geom name="face_south" class="wall_face" pos="0 -1 0.1" zaxis="0 1 0"/>
-    <geom name="face_east" class="wall_face" pos="1 0 0.1" zaxis="-1 0 0"/>
-    <geom name="face_west" class="wall_face" pos="-1 0 0.1" zaxis="1 0 0"/>
+    <geom name="face_north" class="wall_face" pos="0 1 0.1" zaxis="0 -1 0" size="2 0.1 0.1"/>
+    <geom name="face_south" class="wall_face" pos="0 -1 0.1" zaxis="0 1 0" size="2 0.1 0.1"/>
+    <geom name="face_east" class="wall_face" pos="1 0 0.1" zaxis="-1 0 0" size="0.1 2 0.1"/>
+    <geom name="face_west" class="wall_face" pos="-1 0 0.1" zaxis="1 0 0" size="0.1 2 0.1"/>
 
     <!-- The 7 boxes: mocap bodies (kinematic), so an approached box is removed by moving it away.
          Positions and sizes are in WarehouseCollectEnv.BOXES; keep them in sync (a test checks). -->
