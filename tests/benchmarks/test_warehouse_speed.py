@@ -7,10 +7,12 @@ same way in the same run, is reported beside it. Two readings of "raw calls": on
 ``mj_step(m, d, 20)`` call (what the env calls: the strict one) and 20 separate calls.
 
 The task's target is 0.90, not reached: on the 2-core development machine the strict share
-measured 0.85 to 0.89 and the separate-calls one 0.84 to 0.92 (FetchPickAndPlace-v4: 0.55 to 0.61).
-What the env adds is about 30 us per step on 230 to 330 us of physics: ~10 us in
-``mj_multiRay`` for the 40 camera rays, the rest Python (observation, reward terms, info, the
-helper, gymnasium's wrappers). The assertion guards against regressions with room for a shared
+measured 0.85 to 0.89 and the separate-calls one 0.84 to 0.95 (FetchPickAndPlace-v4: 0.55 to 0.61).
+What the env adds is 100 to 140 us per step on 700 to 1,200 us of physics (the machine's speed
+varies by half from hour to hour): 35 to 60 us in ``mj_multiRay`` for the 40 camera rays (cast
+against the boxes and the walls' faces only, not the floor, since 2026-12-17: 10 to 25 us less,
+the same features bit for bit), the rest Python (observation, reward terms, info, the helper,
+gymnasium's wrappers). The assertion guards against regressions with room for a shared
 CI machine; it is a ratio, never an absolute time.
 """
 
