@@ -31,22 +31,23 @@ def _leaderboard_rows() -> list[dict[str, str]]:
 
 def test_readme_confidence_intervals_are_leaderboard_rows():
     """Each 'mean [95% CI low, high]' the README quotes is a generated leaderboard row's, not typed."""
-    quoted = re.findall(r"(\d\.\d\d) \[95% CI (\d\.\d\d), (\d\.\d\d)\]", README.read_text(encoding="utf-8"))
+    quoted = re.findall(
+        r"(\d\.\d{2,3}) \[95% CI (\d\.\d{2,3}), (\d\.\d{2,3})\]", README.read_text(encoding="utf-8")
+    )
     assert quoted
-    rows = {
-        (f"{float(r['mean']):.2f}", f"{float(r['mean_ci_low']):.2f}", f"{float(r['mean_ci_high']):.2f}")
-        for r in _leaderboard_rows()
-    }
+    keys = ("mean", "mean_ci_low", "mean_ci_high")
+    rows = {tuple(f"{float(r[k]):.{n}f}" for k in keys) for r in _leaderboard_rows() for n in (2, 3)}
     assert [q for q in quoted if q not in rows] == []
 
 
 def test_readme_cobot_figures_are_the_leaderboards():
-    """The CobotPickPlace paragraph's TSR of each method is the leaderboard's mean success."""
+    """The CobotPickPlace paragraph's TSR of each method is the leaderboard's mean success (3 decimals:
+    0.946 is not the target's 0.95)."""
     text = " ".join(
         README.read_text(encoding="utf-8").split("### HRC/CobotPickPlace-v0")[1].split("###")[0].split()
     )
     with (README.parent / "leaderboards" / "cobot_pick_place.csv").open(encoding="utf-8", newline="") as f:
-        mean = {r["method"]: f"{float(r['mean']):.2f}" for r in csv.DictReader(f)}
+        mean = {r["method"]: f"{float(r['mean']):.3f}" for r in csv.DictReader(f)}
     assert f"CQL-SAC's TSR is {mean['CQL-SAC (mixed data)']} [95% CI" in text
     assert f"SAC offline ({mean['SAC offline (mixed data)']})" in text
     assert f"behaviour cloning ({mean['Behaviour cloning (mixed data)']})" in text
