@@ -280,7 +280,7 @@ def test_camera_rays_see_what_the_full_geometry_shows():
     for start in (2, 5):
         env.reset(seed=start, options={"start": start})
         for step in range(200):
-            # mostly straight ahead (the helper steers to boxes when the robot stalls), some random
+            # one step in three straight ahead, the others random (the helper steers to boxes on a stall)
             action = rng.uniform(0, 1, 2) if step % 3 else np.array([0.9, 0.9])
             *_, terminated, _, info = env.step(action.astype(np.float32))
             if step % 4:
