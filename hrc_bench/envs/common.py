@@ -32,12 +32,17 @@ def episode_human_rng(
     return current
 
 
+_PLAIN_INTS = frozenset((int, np.int64, np.int32))  # the usual action types, checked first (fast path)
+
+
 def check_discrete_action(action: Any, n: int, kind: str = "", note: str = "") -> int:
     """The index of a ``Discrete(n)`` action, or a one-line error saying what was expected.
 
     ``kind`` names the index ("block index"), ``note`` explains the values (" (0 hold, ...)").
     """
-    if isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_)):
+    if type(action) in _PLAIN_INTS or (
+        isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_))
+    ):
         index = int(action)
     elif (
         isinstance(action, np.ndarray)

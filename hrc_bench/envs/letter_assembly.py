@@ -154,6 +154,7 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         self._obs = np.zeros((self.max_len, self.n_blocks), np.float32)
         self._used = [False] * self.n_blocks
         self._assembly: list[int] = []
+        self._word = ""
         self._product = self.products[0]
         self._rejections_in_a_row = 0
         self._counts = {
@@ -175,12 +176,13 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
     def _place(self, block: int) -> None:
         self._obs[len(self._assembly), block] = 1.0
         self._assembly.append(block)
+        self._word += self.blocks[block]
         self._used[block] = True
 
     @property
     def word(self) -> str:
         """The letters assembled so far."""
-        return "".join(self.blocks[i] for i in self._assembly)
+        return self._word
 
     # What the person knows, for privileged policies (a scripted expert, a demonstrator):
 
@@ -225,6 +227,7 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         self._obs[:] = 0.0
         self._used = [False] * self.n_blocks
         self._assembly = []
+        self._word = ""
         self._rejections_in_a_row = 0
         self._counts = dict.fromkeys(self._counts, 0)
         first = self._free_block(self._product[0])
@@ -270,7 +273,7 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
             and self._free_block(self._product[len(self._assembly)]) is None
         )
         terminated = complete or dead_end
-        word = self.word
+        word = self._word
         correct = complete and word == self._product
         info = {
             "reward_accept": accept,

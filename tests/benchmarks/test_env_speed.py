@@ -20,20 +20,39 @@ N_VEC = 1024
 VEC_STEPS = 300
 
 
+def _timed_steps(env: gym.Env, actions: np.ndarray) -> float:
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for a in actions:
+        _, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            env.reset()
+    return len(actions) / (time.perf_counter() - start)
+
+
 def steps_per_second(make, steps: int, n_actions: int, repeats: int = 3) -> float:
     """Best of ``repeats``: single-env steps per second with random actions (resetting at episode end)."""
     env = make()
     actions = np.random.default_rng(0).integers(n_actions, size=steps)
-    best = 0.0
+    return max(_timed_steps(env, actions) for _ in range(repeats))
+
+
+def paired_steps_per_second(
+    make_ref, n_ref: int, make, n: int, steps: int, repeats: int = 5
+) -> tuple[float, float]:
+    """Best-of-``repeats`` steps per second of a reference env and ours, timed alternately.
+
+    Alternating the two puts both under the same machine load, so a shared machine that slows
+    down part-way through a run moves both numbers, not their ratio.
+    """
+    ref_env, env = make_ref(), make()
+    rng = np.random.default_rng(0)
+    ref_actions, actions = rng.integers(n_ref, size=steps), rng.integers(n, size=steps)
+    ref_best = best = 0.0
     for _ in range(repeats):
-        env.reset(seed=0)
-        start = time.perf_counter()
-        for a in actions:
-            _, _, terminated, truncated, _ = env.step(a)
-            if terminated or truncated:
-                env.reset()
-        best = max(best, steps / (time.perf_counter() - start))
-    return best
+        ref_best = max(ref_best, _timed_steps(ref_env, ref_actions))
+        best = max(best, _timed_steps(env, actions))
+    return ref_best, best
 
 
 def vector_steps_per_second(venv, steps: int, n_actions: int, repeats: int = 3) -> float:
@@ -49,9 +68,11 @@ def vector_steps_per_second(venv, steps: int, n_actions: int, repeats: int = 3) 
 
 
 def test_single_env_at_least_cartpole(benchmark):
-    cartpole = steps_per_second(lambda: gym.make("CartPole-v1"), STEPS, 2)
-    ours = benchmark.pedantic(
-        steps_per_second, args=(lambda: gym.make("HRC/LetterAssembly-v0"), STEPS, 15), rounds=1, iterations=1
+    cartpole, ours = benchmark.pedantic(
+        paired_steps_per_second,
+        args=(lambda: gym.make("CartPole-v1"), 2, lambda: gym.make("HRC/LetterAssembly-v0"), 15, STEPS),
+        rounds=1,
+        iterations=1,
     )
     ratio = ours / cartpole
     benchmark.extra_info.update(cartpole_steps_per_s=cartpole, steps_per_s=ours, ratio=ratio)
