@@ -11,6 +11,13 @@ beside the epoch's mean training losses). ``--algo sac`` is the same learner wit
 penalty, ``--algo bc`` behaviour cloning on the same data for as many gradient steps (at most
 its ``gradient_steps`` in baselines/hyperparams/cql_sac.toml).
 
+The sub-policy kept is the epoch with the best curve success, then return (the earlier on a
+tie). For place, a budget's ``chain_eval_episodes`` also scores each epoch on that many chain
+episodes (``pick_and_place``: the trained pick sub-policy, then this epoch's place one), and the
+epoch kept is the one whose place and chain success shares add up highest: the protocol's TSR
+counts the chain as much as the place sub-task, and a place sub-policy must work from the grasps
+the learned pick leaves.
+
 The curve episodes are the same for every epoch, seed and method: reset seeds
 ``episode_seed(CURVE_SEED, i)`` (disjoint from the protocol's eval seeds), with the card's train
 people in turn, never the held-out test ones, so nothing about them is seen before the final test.
@@ -107,6 +114,15 @@ def curve_point(
     return {"eval_success": float(np.mean(success)), "eval_return": float(np.mean(returns))}
 
 
+def selection_key(point: dict[str, float]) -> tuple[float, float]:
+    """What ranks the curve points: success share, plus the chain's where it was measured; then return.
+
+    The place sub-task's and the chain's success shares count alike, as the protocol's TSR counts
+    the place and the chain conditions alike; the tie-break is the sub-task's mean return.
+    """
+    return round(point["eval_success"] + point.get("chain_success", 0.0), 9), point["eval_return"]
+
+
 def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
     from hrc_bench.io import atomic_write_text
 
@@ -134,8 +150,14 @@ def train_phase(
     seed: int,
     folder: Path,
     progress: bool = True,
+    pick: Policy | None = None,
 ) -> tuple[Policy, dict[str, Any]]:
-    """Train one sub-policy offline (resuming from its checkpoint); return it and its summary."""
+    """Train one sub-policy offline (resuming from its checkpoint); return it and its summary.
+
+    With ``pick`` (the trained pick sub-policy) and a budget's ``chain_eval_episodes``, each place
+    epoch is also scored on that many chain episodes (``pick`` then this place sub-policy), and the
+    epoch kept is the one whose two success shares add up highest (:func:`selection_key`).
+    """
     import torch
     from tqdm.auto import tqdm
 
@@ -166,6 +188,7 @@ def train_phase(
         return trained(), json.loads(done_file.read_text())
 
     total, epoch, n_eval = budget[f"{phase}_gradient_steps"], budget["epoch_steps"], budget["eval_episodes"]
+    n_chain = int(budget.get("chain_eval_episodes", 0)) if phase == "place" and pick is not None else 0
     if algo == "bc":
         total = min(total, hp["bc"]["gradient_steps"])
     humans = load_card(task).humans_for(task)[0]
@@ -226,6 +249,10 @@ def train_phase(
             train = dict(log.values)
         state["gradient_steps"] = done + chunk
         point = curve_point(act, task, phase, humans, n_eval)
+        if n_chain:
+            assert pick is not None
+            chain = curve_point(ChainedPolicy(pick, act), task, "pick_and_place", humans, n_chain)
+            point |= {"chain_success": chain["eval_success"], "chain_return": chain["eval_return"]}
         state["wall_time_s"] = round(elapsed + time.perf_counter() - start, 3)
         state["curve"].append(
             {"epoch": len(state["curve"]) + 1, "gradient_steps": done + chunk, **point, **train,
@@ -235,10 +262,8 @@ def train_phase(
         learner.save(ckpt / f"model.tmp{suffix}")
         (ckpt / f"model.tmp{suffix}").replace(ckpt / f"model{suffix}")
         best = state.get("best")
-        if best is None or (point["eval_success"], point["eval_return"]) > (
-            best["eval_success"],
-            best["eval_return"],
-        ):  # the sub-policy kept: the best curve point so far (success, then return; the earlier on a tie)
+        if best is None or selection_key(point) > selection_key(best):
+            # the sub-policy kept: the best curve point so far (successes, then return; the earlier on a tie)
             shutil.copyfile(ckpt / f"model{suffix}", ckpt / f"best.tmp{suffix}")
             (ckpt / f"best.tmp{suffix}").replace(ckpt / f"best{suffix}")
             state["best"] = {"epoch": len(state["curve"]), "gradient_steps": done + chunk, **point}
@@ -295,9 +320,9 @@ def run_seed(
     }
     atomic_write_json(run_dir / "config.json", config)
     policies, phases = {}, {}
-    for phase in SUB_TASKS:
+    for phase in SUB_TASKS:  # pick first: the place epochs are also scored chained after it
         policies[phase], phases[phase] = train_phase(
-            algo, task, hp, values, tier, phase, seed, run_dir / phase, progress
+            algo, task, hp, values, tier, phase, seed, run_dir / phase, progress, pick=policies.get("pick")
         )
     chained = ChainedPolicy(policies["pick"], policies["place"])
     records = evaluate(chained, card, policy_id=algo, train_seed=seed, progress=progress)

@@ -16,6 +16,7 @@ import hrc_bench  # noqa: F401
 from hrc_bench import cobot_datasets
 from hrc_bench.cards import load_card
 from hrc_bench.leaderboard import build_leaderboard, load_results
+from hrc_bench.policies import ScriptedPickPlace
 from hrc_bench.runs import load_hyperparams
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -162,6 +163,34 @@ def test_the_sub_policy_kept_is_the_best_curve_epoch_not_the_last(tmp_path, monk
         a = CQLSAC.load(tmp_path / "a" / "model.zip", device="cpu").policy.state_dict()
         b = CQLSAC.load(tmp_path / "b" / "model.zip", device="cpu").policy.state_dict()
     assert all(th.equal(x, y) for x, y in zip(a.values(), b.values(), strict=True))
+
+
+def test_the_place_epoch_kept_counts_the_chain_curve_as_much_as_the_place_curve(tmp_path, monkeypatch):
+    small_datasets(6)
+    module = script()
+    hp = load_hyperparams("cql_sac", TASK)
+    place = iter([1.0, 0.5, 0.75])  # on place alone, epoch 1 is the best
+    chain = iter([0.25, 1.0, 0.5])  # with the chain: 1.25, 1.5, 1.25, so epoch 2
+    seen = []
+
+    def scripted_curve(policy, task, phase, humans, episodes):
+        seen.append((phase, episodes, isinstance(policy, module.ChainedPolicy)))
+        return {"eval_success": next(chain if phase == "pick_and_place" else place), "eval_return": 1.0}
+
+    monkeypatch.setattr(module, "curve_point", scripted_curve)
+    budget = {"place_gradient_steps": 60, "epoch_steps": 20, "eval_episodes": 2, "chain_eval_episodes": 3}
+    pick = ScriptedPickPlace()
+    _, summary = module.train_phase(
+        "bc", TASK, hp, budget, "mixed", "place", 3, tmp_path / "a", False, pick=pick
+    )
+    assert summary["selected"]["epoch"] == 2 and summary["selected"]["chain_success"] == 1.0
+    assert seen == [("place", 2, False), ("pick_and_place", 3, True)] * 3
+    assert [row["chain_success"] for row in summary["curve"]] == [0.25, 1.0, 0.5]
+
+    # Without a pick sub-policy (or for pick itself) the chain is not scored: place success alone.
+    place, seen[:] = iter([1.0, 0.5, 0.75]), []
+    _, alone = module.train_phase("bc", TASK, hp, budget, "mixed", "place", 3, tmp_path / "b", False)
+    assert alone["selected"]["epoch"] == 1 and seen == [("place", 2, False)] * 3
 
 
 def test_chaining_switches_to_the_place_policy_once_the_block_is_picked():
