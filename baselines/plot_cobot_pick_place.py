@@ -4,10 +4,11 @@
         --out docs/cobot_pick_place_training.png
 
 One column per sub-task (pick, place). Rows: evaluation success (the 16 curve episodes after each
-epoch) and evaluation return, then the training side: the critics' mean Q of the dataset actions
+epoch) and evaluation return, the chain's curve success (place only: the epoch's place sub-policy
+after the trained pick one, where the budget scores it), then the training side: the critics' mean Q of the dataset actions
 and the epoch's mean critic loss (BC: its loss). One line per method (CQL-SAC, SAC offline,
 behaviour cloning): the mean over train seeds, the band their min and max; a dot marks each seed's
-kept epoch (the best curve point, which the protocol then evaluates).
+kept epoch (the best curve point by the script's selection rule, which the protocol then evaluates).
 """
 
 from __future__ import annotations
@@ -19,10 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from cql_sac import selection_key  # the rule that kept each epoch
+
 FILES = {"cql_sac": "CQL-SAC", "sac": "SAC offline", "bc": "Behaviour cloning"}
 ROWS = (
     ("eval_success", "evaluation success"),
     ("eval_return", "evaluation return"),
+    ("chain_success", "chain curve success"),
     ("train/q_data", "Q of dataset actions"),
     ("train/critic_loss", "training loss"),
 )
@@ -80,10 +85,7 @@ def main(argv: list[str] | None = None) -> int:
                     steps, values.min(axis=0), values.max(axis=0), alpha=0.2, color=line.get_color()
                 )
                 if key == "eval_success":
-                    best = [
-                        max(range(n), key=lambda i, r=run: (r[i]["eval_success"], r[i]["eval_return"]))
-                        for run in runs
-                    ]
+                    best = [max(range(n), key=lambda i, r=run: selection_key(r[i])) for run in runs]
                     ax.plot(
                         steps[best], values[np.arange(len(runs)), best], "o", color=line.get_color(), ms=4
                     )
