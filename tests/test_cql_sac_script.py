@@ -256,6 +256,8 @@ def test_plot_script_draws_the_curves_of_the_results_files_and_names_a_missing_o
 
     for algo in ("cql_sac", "bc"):
         curves = {str(s): {p: curve(0.2 + 0.1 * s) for p in ("pick", "place")} for s in (0, 1)}
+        for s in curves:  # the place epochs scored on chain episodes too, as at the full budget
+            curves[s]["place"] = [{**row, "chain_success": 0.5} for row in curves[s]["place"]]
         (tmp_path / f"{algo}_mixed_cobot_pick_place_full.json").write_text(
             json.dumps({"training": {"curves": curves}})
         )
