@@ -35,7 +35,7 @@ full: setup
 # The tests spread over the cores (pytest-xdist); the speed benchmarks then run alone, as they
 # time the machine. `JOBS=0 make test` runs the tests in this one process.
 test: setup
-	$(BIN)/python -m pytest -n $(JOBS) --ignore=tests/benchmarks
+	$(BIN)/python -m pytest -n $(JOBS) --ignore=tests/benchmarks --durations=15
 	$(BIN)/python -m pytest tests/benchmarks
 
 docs: setup
