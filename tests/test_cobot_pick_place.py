@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import gymnasium as gym
 import mujoco
@@ -15,10 +16,12 @@ from hrc_bench.anchors import measure_anchors
 from hrc_bench.cards import load_card
 from hrc_bench.envs import cobot_pick_place as cpp
 from hrc_bench.humans.gesture_supervisor import GestureSupervisorProfile
+from hrc_bench.leaderboard import load_results
 from hrc_bench.policies import ScriptedPickPlace, builtin_policy
 from hrc_bench.protocol import run_episode
 
 TASK = "HRC/CobotPickPlace-v0"
+SUBMISSIONS = Path(__file__).resolve().parents[1] / "leaderboards" / "submissions"
 
 
 @pytest.mark.parametrize("human", [None, "busy"])
@@ -246,9 +249,37 @@ def test_random_policy_rarely_succeeds():
     assert np.mean([run_episode(env, random, seed=s).info["is_success"] for s in range(10)]) <= 0.1
 
 
-def test_anchors_in_the_card_match_a_fresh_measurement():
+def test_anchors_in_the_card_are_those_of_the_published_anchor_runs():
+    """The card's anchors are the mean success of the published random and scripted runs.
+
+    Those runs cover every protocol episode under the card's revision, and
+    ``test_submissions`` replays them (a spot check in CI; their stamp is a full replay), so the
+    code still gives them. Measuring the 864 episodes afresh, as ``hrc-bench anchors
+    HRC/CobotPickPlace-v0`` does, took CI 2 to 3 minutes.
+    """
     card = load_card(TASK)
-    assert measure_anchors(card) == {k: card.normalization[k] for k in ("random", "expert")}
+    per_condition = len(card.eval_seeds) * len(card.test_humans) * card.episodes_per_product
+    for name in ("random", "expert"):
+        results = load_results(SUBMISSIONS / f"{name}_cobot_pick_place.json")
+        assert card.conditions is not None and len(results.records) == len(card.conditions) * per_condition
+        assert {(r["policy"], r["protocol_revision"]) for r in results.records} == {(name, card.revision)}
+        success = round(float(np.mean([r[card.primary_metric] for r in results.records])), 6)
+        assert success == card.normalization[name], name
+
+
+def test_the_anchor_measurement_is_the_protocol_evaluation_of_the_builtin_policies(monkeypatch):
+    """``measure_anchors`` scores each anchor policy by the protocol's evaluation (here a stub)."""
+    import hrc_bench.anchors as anchors
+
+    seen = []
+
+    def stub(policy, card, policy_id, env_id):
+        seen.append((policy_id, env_id))
+        return [{"success": policy_id == "builtin:expert"}, {"success": False}]
+
+    monkeypatch.setattr(anchors, "evaluate", stub)
+    assert measure_anchors(load_card(TASK)) == {"random": 0.0, "expert": 0.5}
+    assert seen == [("builtin:random", TASK), ("builtin:expert", TASK)]
 
 
 # -- the gesture stop ----------------------------------------------------------------------------
