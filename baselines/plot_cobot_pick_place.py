@@ -92,6 +92,19 @@ def main(argv: list[str] | None = None) -> int:
                 ax.set_ylabel(label)
                 if key == "train/critic_loss":
                     ax.set_yscale("log")
+        for row, (_, label) in enumerate(ROWS):
+            ax = axes[row][col]
+            if not ax.lines:  # the chain is scored for place epochs only (after the trained pick)
+                ax.text(
+                    0.5,
+                    0.5,
+                    f"not scored for {phase} epochs",
+                    ha="center",
+                    va="center",
+                    transform=ax.transAxes,
+                )
+                ax.set_yticks([])
+                ax.set_ylabel(label)
         axes[0][col].set_title(f"{phase} ({args.dataset} data, {args.budget} budget)")
         axes[-1][col].set_xlabel("gradient steps (thousands)")
     axes[0][0].legend(fontsize=8)
