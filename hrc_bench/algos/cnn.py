@@ -42,7 +42,10 @@ class CNNConfig:
     epochs: int = 100
     """Training epochs (the study's maximum)."""
     validate_every: int = 500
-    """Validate on the whole validation set every this many iterations (and after the last)."""
+    """Validate on the whole validation set every this many iterations (batches; and after the last).
+
+    The study's "every 500 iterations" counts images, 5 batches of 100 (see
+    ``baselines/hyperparams/cnn.toml``); the task card's budgets set this."""
     seed: int = 0
     """Seeds the initial weights and the batch order."""
 
