@@ -417,10 +417,21 @@ def quality_classes(results: Results) -> str:
     return " / ".join(str(values.get(q, 0)) for q in QUALITY_CLASSES)
 
 
+def accuracy_table(results: Results) -> str:
+    """StationAssist's training column: test (validation) accuracy in %, from ``training.accuracy_table``."""
+    table = (results.training or {}).get("accuracy_table")
+    if not isinstance(table, dict) or not all(
+        _is_number(table.get(k)) for k in ("test_pct", "validation_pct")
+    ):
+        return "-"
+    return f"{table['test_pct']:.2f} ({table['validation_pct']:.2f})"
+
+
 QUALITY_CLASSES = ("very good", "good", "bad", "very bad")
 TRAINING_COLUMNS = {
     "episodes_to_convergence": ("episodes to convergence (converged seeds)", convergence),
     "quality_classes": ("runs very good / good / bad / very bad", quality_classes),
+    "accuracy_table": ("test % (validation %)", accuracy_table),
 }
 """The leaderboard's training-time column, by the key a task's results files carry in ``training``."""
 
@@ -517,6 +528,8 @@ TRAINING_NOTES = {
     "runs very good / good / bad / very bad": " Runs by the study's quality class of their best validation "
     "stage: very good = all 7 boxes from every start and no behaviour problem, good = at least 6, bad = at "
     "least 3, very bad = fewer.",
+    "test % (validation %)": " Test % (validation %): the classifier's accuracy on the held-out test "
+    "(validation) demonstration against Algorithm 1's labels, mean over the train seeds (the study's Table II).",
 }
 
 

@@ -309,12 +309,15 @@ def report(task_id: str, demos: list[Demonstration]) -> str:
     """The label-error report: per demonstration at the card's dt, and the dt sweep over all of them."""
     cfg = config(task_id)
     lines = [
-        f"{'demo':<5} {'demonstrator':<13} {'images':>6} {'moves':>5} {'label error @ dt=' + str(cfg.dt):>20}"
+        f"{'demo':<5} {'demonstrator':<13} {'images':>6} {'moves':>5} {'hazard stops':>12} "
+        f"{'label error @ dt=' + str(cfg.dt):>20}"
     ]
     for d in demos:
         err = label_error(relabel(d, cfg.dt), d.truth)
+        hazards = int(np.sum(stop_stations(d.move_times, d.stop_times, d.stop_poses) == 0))
         lines.append(
-            f"{d.meta['name']:<5} {d.meta['demonstrator']:<13} {len(d.times):>6} {len(d.move_times):>5} {100 * err:>19.2f}%"
+            f"{d.meta['name']:<5} {d.meta['demonstrator']:<13} {len(d.times):>6} {len(d.move_times):>5} "
+            f"{hazards:>12} {100 * err:>19.2f}%"
         )
     sweep = dt_sweep(demos, cfg.dt_sweep)
     lines.append(

@@ -299,6 +299,27 @@ def test_episodes_to_convergence_column(tmp_path: Path) -> None:
     assert "| - |" in dqn_row
 
 
+def test_accuracy_column_shows_the_classifiers_test_and_validation_accuracy(tmp_path: Path) -> None:
+    folder = tmp_path / "submissions"
+    data = make_results("CNN", "full", make_records("cnn", [0, 1, 2], 4.0))
+    data["training"] = {"accuracy_table": {"test_pct": 98.71, "validation_pct": 99.68}}
+    atomic_write_json(folder / "cnn.json", data)
+    bad = make_results("Half", "full", make_records("half", [0, 1, 2], 2.0))
+    bad["training"] = {"accuracy_table": {"test_pct": "high"}}  # not a number: no cell, no crash
+    atomic_write_json(folder / "half.json", bad)
+    atomic_write_json(
+        folder / "hold.json", make_results("Hold", "full", make_records("hold", [0, 1, 2], 1.0))
+    )
+    md = next(p for p in build_leaderboard(folder, tmp_path / "out") if p.suffix == ".md").read_text()
+    assert "test % (validation %)" in md and "Algorithm 1's labels" in md
+
+    def row(method: str) -> str:  # the first table's: the leaderboard itself
+        return next(line for line in md.splitlines() if line.startswith(f"| {method} |"))
+
+    assert "| 98.71 (99.68) |" in row("CNN")
+    assert "| - |" in row("Half") and "| - |" in row("Hold")
+
+
 def test_committed_leaderboard_is_what_the_submissions_generate(tmp_path: Path) -> None:
     """leaderboards/*.md and *.csv are generated, never edited: rebuilding gives the same bytes."""
     root = Path(__file__).resolve().parent.parent / "leaderboards"

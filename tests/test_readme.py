@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import re
 from pathlib import Path
 
@@ -52,3 +53,23 @@ def test_readme_cobot_figures_are_the_leaderboards():
     assert f"SAC offline ({mean['SAC offline (mixed data)']})" in text
     assert f"behaviour cloning ({mean['Behaviour cloning (mixed data)']})" in text
     assert f"the {mean['Scripted pick-and-place controller']} of the scripted controller" in text
+
+
+def test_readme_station_assist_figures_are_the_results_files():
+    """The StationAssist paragraph's accuracies and closed-loop figures are the published CNN results'."""
+    text = " ".join(
+        README.read_text(encoding="utf-8").split("### HRC/StationAssist-v0")[1].split("###")[0].split()
+    )
+    for tag, train in (("d1", "D1"), ("d1d2", "D1+D2")):
+        data = json.loads(
+            (
+                README.parent / "leaderboards" / "submissions" / f"cnn_{tag}_station_assist_small_full.json"
+            ).read_text()
+        )
+        table, records = data["training"]["accuracy_table"], data["records"]
+        success = 100 * sum(r["success"] for r in records) / len(records)
+        violations = sum(r["safety_violations"] for r in records)
+        assert (
+            f"trained on {train}: test {table['test_pct']:.2f}% (validation {table['validation_pct']:.2f}%), "
+            f"closed-loop success {success:.1f}% over {len(records)} episodes with {violations} safety violations"
+        ) in text

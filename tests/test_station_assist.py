@@ -274,7 +274,7 @@ def test_cli_builds_and_reports(capsys):
 
     assert main(["datasets", "build", "--task", SMALL, "--tier", "D3"]) == 0
     out = capsys.readouterr().out
-    assert "built HRC/StationAssistSmall-v0 D3" in out and "dt sweep" in out
+    assert "built HRC/StationAssistSmall-v0 D3" in out and "dt sweep" in out and "hazard stops" in out
     assert main(["datasets", "verify", "--task", SMALL, "--tier", "D3"]) == 0
     assert main(["datasets", "build", "--task", SMALL, "--tier", "D7"]) == 2
     assert "unknown demonstration 'D7'" in capsys.readouterr().err
