@@ -1,7 +1,7 @@
 """Train the study's CNN on auto-labelled StationAssist demonstrations and run it as the controller.
 
     python baselines/cnn.py --task HRC/StationAssistSmall-v0 --train D1 [D2] --val D3 --test D4 \\
-        [--budget smoke|full] [--seeds 0-2] [--shift PX] [--out DIR] [--publish]
+        [--budget smoke|full] [--seeds 0-2] [--out DIR] [--publish]
     python baselines/cnn.py --task HRC/StationAssistSmall-v0 --reference hold random oracle [--out DIR] [--publish]
 
 Reports validation and test accuracy like the study's Table II (against Algorithm 1's labels,
@@ -12,9 +12,6 @@ exact command, commit, per-epoch checkpoint, model, evaluation); a killed run st
 with the same command resumes from its checkpoint. Results file:
 DIR/submissions/cnn_<d1|d1d2>_<task>_<budget>.json. ``--reference`` evaluates the reference
 policies instead (always hold, uniform random, the oracle that knows the person's plan).
-``--shift PX`` trains with random-shift augmentation (each image moved by up to PX pixels,
-drawn afresh every epoch), which the study does not use: its rows and files are named apart
-(``cnn_d1_shift2_...``, "CNN + random shifts ...").
 The demonstrations must be built first: ``hrc-bench datasets build --task TASK``.
 """
 
@@ -82,7 +79,6 @@ def train_seed(
         epochs=values["epochs"],
         validate_every=values["validate_every"],
         seed=seed,
-        shift=int(hp["shift"]),
     )
     atomic_write_json(
         run_dir / "config.json",
@@ -162,17 +158,13 @@ def run_cnn(args: argparse.Namespace) -> Path:
     card = load_card(args.task)
     card.budget(args.budget)
     hp = load_hyperparams("cnn", args.task)
-    if args.shift is not None:
-        if args.shift < 0:
-            raise UsageError(f"--shift must be a non-negative number of pixels, got {args.shift}")
-        hp["shift"] = args.shift
     seeds = parse_seeds(args.seeds) if args.seeds else list(card.train_seeds)
     split = {"train": args.train, "validation": [args.val], "test": [args.test]}
     names = [*args.train, args.val, args.test]
     if len(set(names)) != len(names):
         raise UsageError(f"--train, --val and --test must be different demonstrations, got {names}")
     demos = {n: station_datasets.load(args.task, n) for n in names}
-    tag = "".join(n.lower() for n in args.train) + (f"_shift{hp['shift']}" if hp["shift"] else "")
+    tag = "".join(n.lower() for n in args.train)
     base = Path(args.out) / "cnn" / slug(args.task) / tag / args.budget
     per_seed = {}
     for seed in tqdm(
@@ -211,10 +203,9 @@ def run_cnn(args: argparse.Namespace) -> Path:
         "test_truth_pct": mean("test_truth"),
         "seeds": len(seeds),
     }
-    augmented = f" + random shifts of {hp['shift']} px" if hp["shift"] else ""
     results = results_file(
         records,
-        method=f"CNN{augmented} (train {'+'.join(args.train)}, validate {args.val})",
+        method=f"CNN (train {'+'.join(args.train)}, validate {args.val})",
         task=args.task,
         budget=args.budget,
         train_seeds=seeds,
@@ -299,13 +290,6 @@ def main(argv: list[str] | None = None) -> int:
         "--budget", default="smoke", choices=["smoke", "full"], help="budget tier of the task card"
     )
     parser.add_argument("--seeds", default=None, help="train seeds, e.g. 0-2 (default: the card's)")
-    parser.add_argument(
-        "--shift",
-        type=int,
-        default=None,
-        metavar="PX",
-        help="random-shift augmentation of up to PX pixels (default: the hyperparameter file's, 0 = the study's)",
-    )
     parser.add_argument("--out", default="runs", help="output folder")
     parser.add_argument(
         "--reference",

@@ -27,7 +27,6 @@ from torch import nn
 from hrc_bench.io import atomic_write_bytes
 
 FILTERS = (16, 32, 32, 64, 64, 64)
-SHIFT_STREAM = 0x5348  # salt of the shifts' generator: a stream apart from the batch order
 
 
 @dataclass(frozen=True)
@@ -48,11 +47,7 @@ class CNNConfig:
     The study's "every 500 iterations" counts images, 5 batches of 100 (see
     ``baselines/hyperparams/cnn.toml``); the task card's budgets set this."""
     seed: int = 0
-    """Seeds the initial weights, the batch order and the shifts."""
-    shift: int = 0
-    """Random-shift augmentation: each training image is moved by up to this many pixels in x and y
-    (edges replicated), drawn afresh every epoch. 0 (the default) is the study's method, which has
-    none; see :func:`random_shift`."""
+    """Seeds the initial weights and the batch order."""
 
 
 class StationCNN(nn.Module):
@@ -111,22 +106,6 @@ def accuracy(model: StationCNN, images: np.ndarray, labels: np.ndarray, batch_si
     return float(np.mean(predict(model, images, batch_size) == labels)) if len(labels) else 0.0
 
 
-def random_shift(images: torch.Tensor, shift: int, rng: np.random.Generator) -> torch.Tensor:
-    """Each image of (N, H, W, C) moved by its own integer offset in [-shift, shift]^2, edges replicated.
-
-    The augmentation of DrQ (Kostrikov et al., 2020; pad and random crop), on uint8 images.
-    """
-    if shift <= 0:
-        return images
-    n, height, width = images.shape[:3]
-    padded = nn.functional.pad(images.permute(0, 3, 1, 2), (shift,) * 4, mode="replicate").permute(0, 2, 3, 1)
-    dy = torch.from_numpy(rng.integers(0, 2 * shift + 1, n))
-    dx = torch.from_numpy(rng.integers(0, 2 * shift + 1, n))
-    rows = (dy[:, None] + torch.arange(height))[:, :, None]
-    cols = (dx[:, None] + torch.arange(width))[:, None, :]
-    return padded[torch.arange(n)[:, None, None], rows, cols]
-
-
 def _save(path: Path, state: dict[str, Any]) -> None:
     buffer = io.BytesIO()
     torch.save(state, buffer)
@@ -183,13 +162,11 @@ def train(
     while state["epoch"] < config.epochs:
         model.train()
         order = np.random.default_rng([config.seed, state["epoch"]]).permutation(len(images))
-        shifts = np.random.default_rng([config.seed, state["epoch"], SHIFT_STREAM])
         losses = []
         for i in range(0, len(order), config.batch_size):
             batch = torch.from_numpy(order[i : i + config.batch_size])
             optimizer.zero_grad()
-            inputs = random_shift(x[batch], config.shift, shifts)
-            loss = nn.functional.cross_entropy(model(inputs), y[batch])
+            loss = nn.functional.cross_entropy(model(x[batch]), y[batch])
             loss.backward()
             optimizer.step()
             losses.append(float(loss.detach()))
