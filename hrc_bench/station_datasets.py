@@ -10,7 +10,7 @@ the label error and a sweep over ``dt``.
 
 Storage (lossless, documented array format): one ``.npz`` per demonstration (numpy's zip of
 arrays, deflate-compressed, written atomically) at
-``$MINARI_DATASETS_PATH/hrc-bench/<task>/<name>-v0.npz`` (default root ``~/.minari/datasets``,
+``$MINARI_DATASETS_PATH/hrc-bench/<task>/<name>-v1.npz`` (default root ``~/.minari/datasets``,
 beside the Minari datasets of the other tasks), with arrays
 
 - ``images`` (N, H, W, 3) uint8, ``times`` (N,) float64 seconds, ``truth`` (N,) int64 ground
@@ -19,9 +19,12 @@ beside the Minari datasets of the other tasks), with arrays
 - ``labels`` (N,) int64: Algorithm 1's labels at the card's ``dt``;
 - ``meta``: a JSON string (task, name, demonstrator, seed, rounds, sample_hz, dt, label_error, format).
 
-A demonstration is ``rounds`` vehicles assembled in a row (about 600 images at 2 Hz): about
-7 MB at 128 x 48, and about 440 MB of raw images at the study's 800 x 300 (build those only
+A demonstration is ``rounds`` vehicles assembled in a row (about 1,300 images at 2 Hz): about
+14 MB at 128 x 48, and about 940 MB of raw images at the study's 800 x 300 (build those only
 if you mean to train at full resolution).
+
+Version history: v1 (protocol revision 2): the assemblers work 30 s per part (v0, revision 1:
+10 s; about 600 images per demonstration).
 """
 
 from __future__ import annotations
@@ -99,7 +102,7 @@ def dataset_path(task_id: str, name: str) -> Path:
     cfg = config(task_id)
     if name not in cfg.names:
         raise ValueError(f"unknown demonstration {name!r} for {task_id}; known: {', '.join(cfg.names)}")
-    return datasets_root() / "hrc-bench" / slug(task_id).replace("_", "-") / f"{name}-v0.npz"
+    return datasets_root() / "hrc-bench" / slug(task_id).replace("_", "-") / f"{name}-v1.npz"
 
 
 # -- Algorithm 1 --------------------------------------------------------------------------------------------

@@ -52,8 +52,11 @@ class AssemblerProfile:
     """Degrees added to every station's yaw."""
     comfort: tuple[float, float] = (0.04, 25.0)
     """The person works with the chassis this close (m, degrees) to their station."""
-    work_time: float = 10.0
-    """Seconds to install one part (mean)."""
+    work_time: float = 30.0
+    """Seconds to install one part (mean): a wheel or a bumper with its screws and washers.
+
+    About 1.7 times as fast as the study's pace (its demonstrations are one vehicle in about
+    667 images at 2 Hz, about 50 s per part); see ``tasks/station_assist.toml`` for why."""
     work_jitter: float = 0.15
     """Relative standard deviation of each part's installation time (log-normal)."""
     switch_time: float = 1.5
@@ -87,15 +90,17 @@ NAMED: dict[str, AssemblerProfile] = {
     for p in (
         # train: the demonstrators of D1..D4 and the people a policy may be tuned on
         AssemblerProfile("steady", approach_rate=0.2),
-        AssemblerProfile("quick", work_time=7.5, switch_time=1.3, fetch_time=0.8, approach_rate=0.2),
-        AssemblerProfile("reachy", work_time=9.0, switch_time=1.6, approach_rate=0.3),
-        AssemblerProfile("tall", station_offset=(0.0, 0.02, 0.03), work_time=11.0, approach_rate=0.2),
+        AssemblerProfile("quick", work_time=22.5, switch_time=1.3, fetch_time=0.8, approach_rate=0.2),
+        AssemblerProfile("reachy", work_time=27.0, switch_time=1.6, approach_rate=0.3),
+        AssemblerProfile("tall", station_offset=(0.0, 0.02, 0.03), work_time=33.0, approach_rate=0.2),
         AssemblerProfile("bumpers-first", order=(2, 3, 0, 1), approach_rate=0.2),
         # held-out test: other speeds, switching times, reach habits and stations
-        AssemblerProfile("slow", work_time=13.0, switch_time=1.8, fetch_time=1.3, approach_rate=0.1),
-        AssemblerProfile("hasty", work_time=7.0, switch_time=1.2, approach_rate=0.25),
+        AssemblerProfile("slow", work_time=39.0, switch_time=1.8, fetch_time=1.3, approach_rate=0.1),
+        AssemblerProfile("hasty", work_time=21.0, switch_time=1.2, approach_rate=0.25),
+        # lower stations, further right and away; every route keeps the train profiles' margin
+        # (67 design px) from the resting hands, clear of the 60 px warn distance
         AssemblerProfile(
-            "short", station_offset=(0.02, -0.015, -0.025), station_yaw=4.0, work_time=8.5, approach_rate=0.2
+            "short", station_offset=(0.02, 0.01, -0.025), station_yaw=4.0, work_time=25.5, approach_rate=0.2
         ),
     )
 }
