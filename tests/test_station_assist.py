@@ -13,8 +13,9 @@ from gymnasium.utils.env_checker import check_env
 import hrc_bench  # noqa: F401
 from hrc_bench import station_datasets as sd
 from hrc_bench.datasets import DatasetMissingError
-from hrc_bench.envs.station_assist import HoldPolicy, StationOracle
-from hrc_bench.envs.station_render import StationRenderer, chassis_view
+from hrc_bench.envs.station_assist import HOME, STATIONS, HoldPolicy, StationAssistEnv, StationOracle
+from hrc_bench.envs.station_render import REST, StationRenderer, chassis_view
+from hrc_bench.humans.assembler import assembler_profile_names, get_assembler_profile
 from hrc_bench.protocol import run_episode
 
 SMALL = "HRC/StationAssistSmall-v0"
@@ -39,7 +40,7 @@ def rollout(env, seed, steps=300, policy_seed=0):
 def test_check_env(task):
     env = gym.make(task, render_mode="rgb_array")
     check_env(env.unwrapped, skip_render_check=False)
-    assert env.spec.max_episode_steps == 2400
+    assert env.spec.max_episode_steps == 5400
     obs, _ = env.reset(seed=0)
     assert np.array_equal(env.render(), obs)
 
@@ -122,10 +123,28 @@ def test_oracle_assembles_safely(human):
     assert ep.info["safety_violations"] == 0 and ep.ret > 3.0
 
 
+@pytest.mark.parametrize("human", assembler_profile_names())
+def test_every_route_keeps_clear_of_the_resting_hands(human):
+    """No route passes a resting hand within the warn distance plus the hand's tremor (3 px).
+
+    Otherwise whether the moment calls for holding flickers with the tremor: a policy that holds
+    there waits for ever (revision 1's `short` came within 59 px).
+    """
+    profile = get_assembler_profile(human)
+    stations = np.array(STATIONS) + np.array([*profile.station_offset, 0.0, 0.0, profile.station_yaw])
+    path = [np.array(HOME)] + [stations[k] for k in profile.order]
+    closest = min(
+        float(chassis_view(a + (b - a) * f).distance(REST).min())
+        for a, b in zip(path[:-1], path[1:])
+        for f in np.linspace(0.0, 1.0, 201)
+    )
+    assert closest > StationAssistEnv.warn_distance + 3.0
+
+
 def test_always_hold_never_moves_and_the_person_waits():
     env = gym.make(SMALL)
     ep = run_episode(env, HoldPolicy(), seed=0)
-    assert ep.truncations[-1] and not ep.info["is_success"] and ep.length == 2400
+    assert ep.truncations[-1] and not ep.info["is_success"] and ep.length == 5400
     assert ep.info["pose"] == [-0.28, 0.08, 0.05, 0.0, 0.0, 0.0] and ep.info["waiting_time"] > 200
 
 

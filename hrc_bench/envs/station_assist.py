@@ -112,7 +112,7 @@ class StationAssistEnv(gym.Env[np.ndarray, np.int64]):
     ## Episode End
 
     - Termination: every part is installed.
-    - Truncation: at `max_episode_steps` (2400: 240 s), set at registration.
+    - Truncation: at `max_episode_steps` (5400: 540 s), set at registration.
 
     ## Arguments
 
@@ -149,7 +149,9 @@ class StationAssistEnv(gym.Env[np.ndarray, np.int64]):
 
     ## Version History
 
-    - v0: initial release.
+    - v0: initial release. Protocol revision 2 (tasks/station_assist.toml) changed the named
+      assemblers: 30 s per part (was 10 s), and `short`'s stations (its routes kept clear of
+      its resting hands); a profile passed as an `AssemblerProfile` is unaffected.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
