@@ -60,6 +60,7 @@ def test_readme_station_assist_figures_are_the_results_files():
     text = " ".join(
         README.read_text(encoding="utf-8").split("### HRC/StationAssist-v0")[1].split("###")[0].split()
     )
+    slowest = {}
     for tag, train in (("d1", "D1"), ("d1d2", "D1+D2")):
         data = json.loads(
             (
@@ -73,3 +74,6 @@ def test_readme_station_assist_figures_are_the_results_files():
             f"trained on {train}: test {table['test_pct']:.2f}% (validation {table['validation_pct']:.2f}%), "
             f"closed-loop success {success:.1f}% over {len(records)} episodes with {violations} safety violations"
         ) in text
+        assert f"revision {records[0]['protocol_revision']};" in text
+        slowest[train] = round(max(data["training"]["train_wall_time_s"].values()))
+    assert f"at most {slowest['D1']} s per seed on D1 and {slowest['D1+D2']} s on D1+D2" in text

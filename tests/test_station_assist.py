@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import itertools
 import pickle
 
 import gymnasium as gym
@@ -135,7 +136,7 @@ def test_every_route_keeps_clear_of_the_resting_hands(human):
     path = [np.array(HOME)] + [stations[k] for k in profile.order]
     closest = min(
         float(chassis_view(a + (b - a) * f).distance(REST).min())
-        for a, b in zip(path[:-1], path[1:])
+        for a, b in itertools.pairwise(path)
         for f in np.linspace(0.0, 1.0, 201)
     )
     assert closest > StationAssistEnv.warn_distance + 3.0
