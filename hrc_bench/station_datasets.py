@@ -32,7 +32,7 @@ from __future__ import annotations
 import io
 import json
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -41,12 +41,13 @@ import numpy as np
 
 from hrc_bench.cards import load_card, slug
 from hrc_bench.datasets import DatasetMissingError, datasets_root
-from hrc_bench.envs.station_assist import STATIONS
-from hrc_bench.humans.assembler import JoystickDemonstrator
+from hrc_bench.envs.station_assist import STATIONS, StationAssistEnv, route_clearance
+from hrc_bench.humans.assembler import AssemblerProfile, JoystickDemonstrator, get_assembler_profile
 from hrc_bench.io import atomic_write_bytes
 
 FORMAT = "hrc-bench/station-demo/1"
 MIN_HOLD = 6.0
+JITTER_STREAM = 0x4A495454  # the demonstrator's station jitter: a separate stream of the round seed
 """Seconds: a stop the robot then holds at least this long (the person works there) is a station stop;
 shorter ones (the person stopped the robot on the way, a hand near) are not. This is how the
 station set {P} is abstracted from the robot's speed feedback."""
@@ -60,6 +61,7 @@ class DatasetsConfig:
     demonstrators: tuple[str, ...]
     seeds: tuple[int, ...]
     rounds: int
+    station_jitter: tuple[float, float]
     sample_hz: int
     dt: float
     dt_sweep: tuple[float, ...]
@@ -92,10 +94,23 @@ def config(task_id: str) -> DatasetsConfig:
         tuple(table["demonstrators"]),
         tuple(int(s) for s in table["seeds"]),
         int(table.get("rounds", 1)),
+        _jitter(table.get("station_jitter", [0.0, 0.0]), card.path),
         int(table["sample_hz"]),
         float(table["dt"]),
         tuple(float(d) for d in table["dt_sweep"]),
     )
+
+
+def _jitter(value: Any, path: Any) -> tuple[float, float]:
+    if not (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int | float) and not isinstance(v, bool) and v >= 0 for v in value)
+    ):
+        raise ValueError(
+            f"{path}: [datasets] station_jitter must be [metres, degrees], two non-negative numbers, got {value!r}"
+        )
+    return float(value[0]), float(value[1])
 
 
 def dataset_path(task_id: str, name: str) -> Path:
@@ -209,23 +224,49 @@ def _record_round(env: gym.Env, seed: int, sample_hz: int) -> dict[str, list[Any
             return out
 
 
+def round_profile(cfg: DatasetsConfig, i: int, r: int) -> AssemblerProfile:
+    """The demonstrator of demonstration ``i`` for its vehicle ``r``, stations jittered.
+
+    A person does not stop a joystick-driven robot at the same pose twice: for each vehicle
+    their stations shift by a normal draw of ``station_jitter`` (metres on each of x, y, z;
+    degrees of yaw) from a stream of the round's seed, redrawn while a route would come
+    within the warn distance (plus the hands' tremor) of their resting hands.
+    """
+    profile = get_assembler_profile(cfg.demonstrators[i])
+    metres, degrees = cfg.station_jitter
+    if metres == 0 and degrees == 0:
+        return profile
+    rng = np.random.default_rng([cfg.seeds[i] * 100 + r, JITTER_STREAM])
+    for _ in range(100):
+        shift = rng.normal(0.0, metres, 3)
+        candidate = replace(
+            profile,
+            station_offset=tuple(round(float(a + b), 4) for a, b in zip(profile.station_offset, shift, strict=True)),
+            station_yaw=round(profile.station_yaw + float(rng.normal(0.0, degrees)), 2),
+        )
+        if route_clearance(candidate) > StationAssistEnv.warn_distance + 3.0:
+            return candidate
+    raise ValueError(f"station_jitter {cfg.station_jitter} leaves no route clear of the resting hands")
+
+
 def record(task_id: str, name: str) -> Demonstration:
     """Record demonstration ``name``: ``rounds`` vehicles in a row, one time series (deterministic)."""
     cfg = config(task_id)
     if name not in cfg.names:
         raise ValueError(f"unknown demonstration {name!r} for {task_id}; known: {', '.join(cfg.names)}")
     i = cfg.names.index(name)
-    env = gym.make(task_id, human=cfg.demonstrators[i])
     parts: dict[str, list[Any]] = {}
     offset = 0.0
-    for r in range(cfg.rounds):
+    profiles = [round_profile(cfg, i, r) for r in range(cfg.rounds)]
+    for r, profile in enumerate(profiles):
+        env = gym.make(task_id, human=profile)
         one = _record_round(env, cfg.seeds[i] * 100 + r, cfg.sample_hz)
+        env.close()
         for key in ("times", "move_times", "stop_times"):
             one[key] = [t + offset for t in one[key]]
         offset = one["times"][-1] + 1.0 / cfg.sample_hz  # the next vehicle is in place by the next image
         for key, values in one.items():
             parts.setdefault(key, []).extend(values)
-    env.close()
     demo = Demonstration(
         images=np.stack(parts["images"]),
         times=np.round(np.array(parts["times"], float), 6),
@@ -242,6 +283,7 @@ def record(task_id: str, name: str) -> Demonstration:
             "demonstrator": cfg.demonstrators[i],
             "seed": cfg.seeds[i],
             "rounds": cfg.rounds,
+            "station_offsets": [[*p.station_offset, p.station_yaw] for p in profiles],
             "sample_hz": cfg.sample_hz,
             "dt": cfg.dt,
             "completed": all(parts["completed"]),

@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 import hrc_bench  # noqa: F401
 from hrc_bench import station_datasets as sd
 from hrc_bench.datasets import DatasetMissingError
-from hrc_bench.envs.station_assist import HOME, STATIONS, HoldPolicy, StationAssistEnv, StationOracle
+from hrc_bench.envs.station_assist import HOME, STATIONS, HoldPolicy, StationAssistEnv, StationOracle, route_clearance
 from hrc_bench.envs.station_render import REST, StationRenderer, chassis_view
 from hrc_bench.humans.assembler import assembler_profile_names, get_assembler_profile
 from hrc_bench.protocol import run_episode
@@ -131,14 +131,7 @@ def test_every_route_keeps_clear_of_the_resting_hands(human):
     Otherwise whether the moment calls for holding flickers with the tremor: a policy that holds
     there waits for ever (revision 1's `short` came within 59 px).
     """
-    profile = get_assembler_profile(human)
-    stations = np.array(STATIONS) + np.array([*profile.station_offset, 0.0, 0.0, profile.station_yaw])
-    path = [np.array(HOME)] + [stations[k] for k in profile.order]
-    closest = min(
-        float(chassis_view(a + (b - a) * f).distance(REST).min())
-        for a, b in itertools.pairwise(path)
-        for f in np.linspace(0.0, 1.0, 201)
-    )
+    closest = route_clearance(get_assembler_profile(human))
     assert closest > StationAssistEnv.warn_distance + 3.0
 
 

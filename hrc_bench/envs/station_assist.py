@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from typing import Any
 
@@ -39,6 +40,26 @@ HUMAN_STREAM = 0x53544153
 def human_rng(seed: int) -> np.random.Generator:
     """The human's generator for an episode seed (a separate stream from ``env.np_random``)."""
     return common.human_rng(seed, HUMAN_STREAM)
+
+
+def person_stations(profile: AssemblerProfile) -> np.ndarray:
+    """A person's own stations (K, 6): the task's plus the profile's offset and yaw."""
+    return np.array(STATIONS) + np.array([*profile.station_offset, 0.0, 0.0, profile.station_yaw])
+
+
+def route_clearance(profile: AssemblerProfile) -> float:
+    """The closest the chassis comes (design px) to a resting hand, home to the person's stations in order.
+
+    A route within the warn distance (plus the hands' 3 px tremor) makes whether the moment
+    calls for holding flicker with the tremor, and a policy that holds there waits for ever.
+    """
+    stations = person_stations(profile)
+    path = [np.array(HOME, float)] + [stations[k] for k in profile.order]
+    return min(
+        float(chassis_view(a + (b - a) * f).distance(REST).min())
+        for a, b in itertools.pairwise(path)
+        for f in np.linspace(0.0, 1.0, 201)
+    )
 
 
 def check_action(action: Any, n: int) -> int:
@@ -188,8 +209,7 @@ class StationAssistEnv(gym.Env[np.ndarray, np.int64]):
         self.robot_speed, self.robot_turn_speed = float(robot_speed), float(robot_turn_speed)
         self.waiting_weight, self.safety_penalty = float(waiting_weight), float(safety_penalty)
         self.n_stations = len(STATIONS)
-        offset = np.array([*self.profile.station_offset, 0.0, 0.0, self.profile.station_yaw])
-        self.stations = np.array(STATIONS) + offset  # this person's stations
+        self.stations = person_stations(self.profile)
         width, height = self.resolution
         self.renderer = StationRenderer(width, height, noise=int(noise))
         self.observation_space = spaces.Box(0, 255, (height, width, 3), np.uint8)
