@@ -241,7 +241,9 @@ def round_profile(cfg: DatasetsConfig, i: int, r: int) -> AssemblerProfile:
         shift = rng.normal(0.0, metres, 3)
         candidate = replace(
             profile,
-            station_offset=tuple(round(float(a + b), 4) for a, b in zip(profile.station_offset, shift, strict=True)),
+            station_offset=tuple(
+                round(float(a + b), 4) for a, b in zip(profile.station_offset, shift, strict=True)
+            ),
             station_yaw=round(profile.station_yaw + float(rng.normal(0.0, degrees)), 2),
         )
         if route_clearance(candidate) > StationAssistEnv.warn_distance + 3.0:

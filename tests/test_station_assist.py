@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import itertools
 import pickle
 
 import gymnasium as gym
@@ -14,8 +13,13 @@ from gymnasium.utils.env_checker import check_env
 import hrc_bench  # noqa: F401
 from hrc_bench import station_datasets as sd
 from hrc_bench.datasets import DatasetMissingError
-from hrc_bench.envs.station_assist import HOME, STATIONS, HoldPolicy, StationAssistEnv, StationOracle, route_clearance
-from hrc_bench.envs.station_render import REST, StationRenderer, chassis_view
+from hrc_bench.envs.station_assist import (
+    HoldPolicy,
+    StationAssistEnv,
+    StationOracle,
+    route_clearance,
+)
+from hrc_bench.envs.station_render import StationRenderer, chassis_view
 from hrc_bench.humans.assembler import assembler_profile_names, get_assembler_profile
 from hrc_bench.protocol import run_episode
 
@@ -291,3 +295,28 @@ def test_cli_builds_and_reports(capsys):
     assert main(["datasets", "verify", "--task", SMALL, "--tier", "D3"]) == 0
     assert main(["datasets", "build", "--task", SMALL, "--tier", "D7"]) == 2
     assert "unknown demonstration 'D7'" in capsys.readouterr().err
+
+
+def test_station_jitter_is_per_vehicle_deterministic_and_keeps_routes_clear():
+    from dataclasses import replace
+
+    cfg = sd.config(SMALL)
+    assert cfg.station_jitter != (0.0, 0.0)
+    profiles = [sd.round_profile(cfg, i, r) for i in range(len(cfg.names)) for r in range(cfg.rounds)]
+    assert profiles == [sd.round_profile(cfg, i, r) for i in range(len(cfg.names)) for r in range(cfg.rounds)]
+    poses = {(*p.station_offset, p.station_yaw) for p in profiles}
+    assert len(poses) == len(profiles)  # every vehicle at its own stations
+    base = get_assembler_profile(cfg.demonstrators[0]).station_offset
+    shifts = np.array([np.subtract(p.station_offset, base) for p in profiles[: cfg.rounds]])
+    assert 0 < np.abs(shifts).max() < 5 * cfg.station_jitter[0]
+    assert all(route_clearance(p) > StationAssistEnv.warn_distance + 3.0 for p in profiles)
+    still = replace(cfg, station_jitter=(0.0, 0.0))
+    assert sd.round_profile(still, 0, 1) == get_assembler_profile(cfg.demonstrators[0])
+
+
+@pytest.mark.parametrize("value", [[0.01], [-0.01, 3.0], ["a", 3.0], 0.01, [True, 1.0]])
+def test_bad_station_jitter_clear_error(value):
+    with pytest.raises(
+        ValueError, match=r"station_jitter must be \[metres, degrees\], two non-negative numbers"
+    ):
+        sd._jitter(value, "tasks/station_assist.toml")
