@@ -10,21 +10,24 @@ the label error and a sweep over ``dt``.
 
 Storage (lossless, documented array format): one ``.npz`` per demonstration (numpy's zip of
 arrays, deflate-compressed, written atomically) at
-``$MINARI_DATASETS_PATH/hrc-bench/<task>/<name>-v1.npz`` (default root ``~/.minari/datasets``,
+``$MINARI_DATASETS_PATH/hrc-bench/<task>/<name>-v2.npz`` (default root ``~/.minari/datasets``,
 beside the Minari datasets of the other tasks), with arrays
 
 - ``images`` (N, H, W, 3) uint8, ``times`` (N,) float64 seconds, ``truth`` (N,) int64 ground
   truth behaviour (0 hold, k move to station k), ``poses`` (N, 6) chassis pose per image;
 - ``move_times`` (M,), ``stop_times`` (S,), ``stop_poses`` (S, 6): the study's time series;
 - ``labels`` (N,) int64: Algorithm 1's labels at the card's ``dt``;
-- ``meta``: a JSON string (task, name, demonstrator, seed, rounds, sample_hz, dt, label_error, format).
+- ``meta``: a JSON string (task, name, demonstrator, seed, rounds, station_offsets, sample_hz, dt,
+  label_error, format).
 
 A demonstration is ``rounds`` vehicles assembled in a row (about 1,300 images at 2 Hz): about
 14 MB at 128 x 48, and about 940 MB of raw images at the study's 800 x 300 (build those only
 if you mean to train at full resolution).
 
-Version history: v1 (protocol revision 2): the assemblers work 30 s per part (v0, revision 1:
-10 s; about 600 images per demonstration).
+Version history: v2 (protocol revision 3): the demonstrator's stations shift per vehicle by the
+card's ``station_jitter`` (a person does not stop a joystick-driven robot at the same pose twice);
+v1 (revision 2): the assemblers work 30 s per part (v0, revision 1: 10 s; about 600 images per
+demonstration).
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from hrc_bench.humans.assembler import AssemblerProfile, JoystickDemonstrator, g
 from hrc_bench.io import atomic_write_bytes
 
 FORMAT = "hrc-bench/station-demo/1"
+DATASET_VERSION = 2  # the file name's -vN; bumped when a recording changes (see the version history)
 MIN_HOLD = 6.0
 JITTER_STREAM = 0x4A495454  # the demonstrator's station jitter: a separate stream of the round seed
 """Seconds: a stop the robot then holds at least this long (the person works there) is a station stop;
@@ -117,7 +121,7 @@ def dataset_path(task_id: str, name: str) -> Path:
     cfg = config(task_id)
     if name not in cfg.names:
         raise ValueError(f"unknown demonstration {name!r} for {task_id}; known: {', '.join(cfg.names)}")
-    return datasets_root() / "hrc-bench" / slug(task_id).replace("_", "-") / f"{name}-v1.npz"
+    return datasets_root() / "hrc-bench" / slug(task_id).replace("_", "-") / f"{name}-v{DATASET_VERSION}.npz"
 
 
 # -- Algorithm 1 --------------------------------------------------------------------------------------------
