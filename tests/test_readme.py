@@ -72,7 +72,8 @@ def test_readme_station_assist_figures_are_the_results_files():
         violations = sum(r["safety_violations"] for r in records)
         assert (
             f"trained on {train}: test {table['test_pct']:.2f}% (validation {table['validation_pct']:.2f}%), "
-            f"closed-loop success {success:.1f}% over {len(records)} episodes with {violations} safety violations"
+            f"closed-loop success {success:.1f}% over {len(records)} episodes with {violations} safety "
+            f"violation{'' if violations == 1 else 's'}"
         ) in text
         assert f"revision {records[0]['protocol_revision']};" in text
         slowest[train] = round(max(data["training"]["train_wall_time_s"].values()))
