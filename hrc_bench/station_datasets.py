@@ -242,12 +242,13 @@ def round_profile(cfg: DatasetsConfig, i: int, r: int) -> AssemblerProfile:
         return profile
     rng = np.random.default_rng([cfg.seeds[i] * 100 + r, JITTER_STREAM])
     for _ in range(100):
-        shift = rng.normal(0.0, metres, 3)
+        x, y, z = (
+            round(float(a + b), 4)
+            for a, b in zip(profile.station_offset, rng.normal(0.0, metres, 3), strict=True)
+        )
         candidate = replace(
             profile,
-            station_offset=tuple(
-                round(float(a + b), 4) for a, b in zip(profile.station_offset, shift, strict=True)
-            ),
+            station_offset=(x, y, z),
             station_yaw=round(profile.station_yaw + float(rng.normal(0.0, degrees)), 2),
         )
         if route_clearance(candidate) > StationAssistEnv.warn_distance + 3.0:
