@@ -96,6 +96,7 @@ def train_seed(
     )
     images = np.concatenate([demos[n].images for n in split["train"]])
     labels = np.concatenate([demos[n].labels for n in split["train"]])
+    weights = hazard_weights([demos[n] for n in split["train"]], float(hp.get("hazard_weight", 1.0)))
     val = split["validation"]
     bar = tqdm(
         total=config.epochs, desc=f"cnn {tag} seed {seed}", unit="epoch", disable=not progress, leave=False
@@ -115,6 +116,7 @@ def train_seed(
         config,
         checkpoint=run_dir / "checkpoint.pt",
         progress=report,
+        weights=weights,
     )
     bar.close()
     save_model(model, run_dir / "model.pt")
@@ -129,12 +131,30 @@ def train_seed(
         "train_wall_time_s": round(history["wall_time_s"], 3),
         "eval_wall_time_s": round(time.perf_counter() - start, 3),
         "best_iteration": history["best_iteration"],
+        "best_wall_time_s": round(history["best_wall_time_s"], 3),
         "iterations": history["iteration"],
         "history": history["history"],
     }
     atomic_write_json(done, summary)
     (run_dir / "checkpoint.pt").unlink(missing_ok=True)
     return summary
+
+
+def hazard_weights(demos: list[Any], weight: float) -> np.ndarray | None:
+    """Per-image loss weights: ``weight`` for the images of hazard stops, 1 for the others.
+
+    A hazard stop (the demonstrator let go of the joystick for a hand reaching toward the
+    moving chassis) is read from the time series (:func:`hrc_bench.station_datasets.hazard_images`).
+    ``weight`` 1 (the study) gives ``None``, the plain mean.
+    """
+    from hrc_bench.station_datasets import hazard_images
+
+    if not (weight > 0 and np.isfinite(weight)):
+        raise ValueError(f"hazard_weight must be a positive number, got {weight!r}")
+    if weight == 1.0:
+        return None
+    mask = np.concatenate([hazard_images(d) for d in demos])
+    return np.where(mask, np.float32(weight), np.float32(1.0))
 
 
 def card_classes(task: str) -> int:
@@ -218,6 +238,7 @@ def run_cnn(args: argparse.Namespace) -> Path:
             "dt": cfg.dt,
             "train_wall_time_s": {str(s): per_seed[s]["train_wall_time_s"] for s in seeds},
             "best_iteration": {str(s): per_seed[s]["best_iteration"] for s in seeds},
+            "train_to_best_s": {str(s): per_seed[s].get("best_wall_time_s") for s in seeds},
             "study": {k: v for k, v in card.reference.items() if k != "source"},
         },
     )

@@ -179,6 +179,22 @@ def label_images(
     return labels
 
 
+def hazard_images(demo: Demonstration) -> np.ndarray:
+    """Which images were taken during a hazard stop: labelled "stop" while held at no station.
+
+    Read from the study's time series alone (a stop held less than ``MIN_HOLD``, the next move
+    time, the labels), not from the simulator's ground truth.
+    """
+    times, moves = np.asarray(demo.times, float), np.asarray(demo.move_times, float)
+    stations = stop_stations(demo.move_times, demo.stop_times, demo.stop_poses)
+    mask = np.zeros(len(times), bool)
+    for t, station in zip(np.asarray(demo.stop_times, float), stations, strict=True):
+        if station == 0:
+            later = moves[moves > t]
+            mask |= (times > t) & (times < (later[0] if len(later) else np.inf))
+    return mask & (np.asarray(demo.labels) == 0)
+
+
 def label_error(labels: np.ndarray, truth: np.ndarray) -> float:
     """Fraction of images whose label differs from the ground truth."""
     return float(np.mean(np.asarray(labels) != np.asarray(truth))) if len(truth) else 0.0

@@ -91,6 +91,33 @@ def test_keeps_the_best_validation_parameters(tmp_path):
     assert accuracy(again, images, labels) == history["best_val"]
 
 
+def test_loss_weights_shift_the_decision_toward_the_weighted_images():
+    """The same image labelled 1 twice and 0 once: unweighted the CNN says 1 (p about 2/3); with
+    the 0 weighted 5 it says 0 (p about 5/7), the weighted mean's optimum."""
+    images, _ = _toy(n=3)
+    images[:] = images[0]
+    labels = np.array([1, 1, 0])
+    config = CNNConfig(epochs=60, validate_every=10**6, batch_size=3)  # validated once, after the last epoch
+    plain, _ = train(images, labels, images[:1], np.array([1]), 2, config)
+    weighted, history = train(
+        images, labels, images[:1], np.array([0]), 2, config, weights=np.array([1.0, 1.0, 5.0])
+    )
+    with torch.no_grad():
+        p_plain = torch.softmax(plain(torch.from_numpy(images[:1])), 1)[0, 0].item()
+        p_weighted = torch.softmax(weighted(torch.from_numpy(images[:1])), 1)[0, 0].item()
+    assert p_plain == pytest.approx(1 / 3, abs=0.08) and p_weighted == pytest.approx(5 / 7, abs=0.08)
+    epochs = history["history"]
+    assert [e["epoch"] for e in epochs] == list(range(1, 61))
+    assert 0 <= history["best_wall_time_s"] <= epochs[-1]["wall_time_s"] == pytest.approx(history["wall_time_s"], abs=1e-3)
+
+
+@pytest.mark.parametrize("weights", [np.ones(2), np.array([1.0, 0.0, 1.0]), np.array([1.0, np.nan, 1.0])])
+def test_bad_loss_weights_clear_error(weights):
+    images, labels = _toy(n=3)
+    with pytest.raises(ValueError, match="weights must be 3 positive finite numbers, one per training image"):
+        train(images, labels, images, labels, 3, CNNConfig(epochs=1), weights=weights)
+
+
 def test_pooling_before_relu_is_the_studys_conv_relu_pool():
     """The blocks pool before the ReLU (cheaper); the values and the gradients are those of conv, ReLU, pool."""
     torch.manual_seed(0)
@@ -200,3 +227,26 @@ def test_reference_policies_write_results(tmp_path, capsys):
     assert len(results.records) == 9 and all(r["safety_violations"] == 0 for r in results.records)
     assert _run_script(["--task", SMALL, "--reference", "psychic", "--no-progress"]) == 2
     assert "unknown reference policy 'psychic'; known: hold, random, oracle" in capsys.readouterr().err
+
+
+def test_baseline_weighs_hazard_stop_images_by_its_hyperparameter():
+    sys.path.insert(0, str(ROOT / "baselines"))
+    try:
+        import cnn as script  # baselines/cnn.py
+    finally:
+        sys.path.pop(0)
+    from hrc_bench.runs import load_hyperparams
+
+    times = np.arange(0, 30, 0.5)
+    moves, stops = np.array([2.0, 6.0]), np.array([4.0, 9.0])
+    poses = np.array([[0.0, 0.0, 0.1, 0, 0, 90.0], [0.05, 0.0, 0.10, 0, 0, 0]])
+    labels = sd.label_images(times, moves, stops, sd.stop_stations(moves, stops, poses), dt=1.0)
+    empty = np.zeros(0)
+    demo = sd.Demonstration(empty, times, labels, empty, moves, stops, poses, labels, {})
+    assert script.hazard_weights([demo], 1.0) is None  # the study: the plain mean
+    weights = script.hazard_weights([demo, demo], 5.0)
+    assert weights.shape == (120,) and sorted(set(weights.tolist())) == [1.0, 5.0]
+    assert np.flatnonzero(weights == 5.0).tolist() == [9, 69]  # 4.5 s in each copy
+    with pytest.raises(ValueError, match="hazard_weight must be a positive number"):
+        script.hazard_weights([demo], 0.0)
+    assert load_hyperparams("cnn", SMALL)["hazard_weight"] > 1

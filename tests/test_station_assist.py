@@ -252,6 +252,24 @@ def test_labelling_short_stop_is_not_a_station():
     assert set(labels[(times >= 4.0) & (times < 6.0)]) == {0}
 
 
+def test_hazard_images_are_the_stop_images_of_a_stop_at_no_station():
+    """The constructed series of the test above: images held at the 2 s stop on the way, from the series alone."""
+    times = np.arange(0, 30, 0.5)
+    moves, stops = np.array([2.0, 6.0]), np.array([4.0, 9.0])
+    poses = np.array([[0.0, 0.0, 0.1, 0, 0, 90.0], [0.05, 0.0, 0.10, 0, 0, 0]])
+    labels = sd.label_images(times, moves, stops, sd.stop_stations(moves, stops, poses), dt=1.0)
+    empty = np.zeros(0)
+    demo = sd.Demonstration(empty, times, labels, empty, moves, stops, poses, labels, {})
+    mask = sd.hazard_images(demo)
+    # held from 4 s; from 5 s (the move at 6 s minus dt) the labels say "moving to 2" again
+    assert times[mask].tolist() == [4.5]
+    assert not mask[times >= 9.0].any()  # the station stop is no hazard
+    d1 = sd.record(SMALL, "D1")
+    hazard = sd.hazard_images(d1)
+    assert 0 < hazard.sum() < 0.05 * len(hazard) and (d1.labels[hazard] == 0).all()
+    assert np.mean(d1.truth[hazard] == 0) > 0.9  # the ground truth holds there too
+
+
 def test_demonstration_series_and_label_error():
     demo = sd.record(SMALL, "D1")
     assert demo.meta["completed"] and demo.images.shape[1:] == (48, 128, 3) and demo.images.dtype == np.uint8

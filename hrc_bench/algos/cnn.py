@@ -7,6 +7,8 @@ dense 256, and a linear layer to the K + 1 behaviour logits (softmax in the loss
 Training: cross-entropy on the logits (the study's sparse cross-entropy), Adam at 0.002,
 exponential learning-rate decay 0.98 stepped once per epoch, batches of 100, validation every
 ``validate_every`` iterations (and at the end) keeping the best parameters, at most 100 epochs.
+Optionally each image's loss has a weight (``train(weights=...)``: the batch loss is the
+weighted mean); the study weighs every image alike.
 
 :func:`train` checkpoints after every epoch (atomically) and resumes from its checkpoint.
 """
@@ -121,12 +123,23 @@ def train(
     config: CNNConfig,
     checkpoint: Path | None = None,
     progress: Callable[[int, int, dict[str, float]], None] | None = None,
+    weights: np.ndarray | None = None,
 ) -> tuple[StationCNN, dict[str, Any]]:
     """Train the CNN; return the model with the best validation parameters and the training history.
 
     ``progress(epoch, epochs, stats)`` is called after every epoch. With ``checkpoint`` the
-    state after every epoch is saved there and a later call resumes from it.
+    state after every epoch is saved there and a later call resumes from it. ``weights`` (one
+    positive number per training image) weighs each image's cross-entropy in its batch's mean;
+    ``None`` is the plain mean. The history records, per epoch, the wall time so far, and
+    ``best_wall_time_s`` is the training time until the kept (best validation) parameters.
     """
+    if weights is not None:
+        weights = np.asarray(weights, np.float32)
+        if weights.shape != (len(images),) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
+            raise ValueError(
+                f"weights must be {len(images)} positive finite numbers, one per training image; got shape "
+                f"{weights.shape}"
+            )
     torch.manual_seed(config.seed)
     height, width = images.shape[1:3]
     model = StationCNN(height, width, n_classes)
@@ -137,6 +150,7 @@ def train(
         "iteration": 0,
         "best_val": -1.0,
         "best_iteration": 0,
+        "best_wall_time_s": 0.0,
         "best_params": None,
         "history": [],
         "wall_time_s": 0.0,
@@ -150,15 +164,18 @@ def train(
         state.update(saved)
     x_val = val_images
 
+    start = time.perf_counter()
+    elapsed = state["wall_time_s"]
+
     def validate() -> None:
         acc = accuracy(model, x_val, val_labels, config.batch_size)
         if acc > state["best_val"]:
             state["best_val"], state["best_iteration"] = acc, state["iteration"]
+            state["best_wall_time_s"] = elapsed + time.perf_counter() - start
             state["best_params"] = {k: v.detach().clone() for k, v in model.state_dict().items()}
 
-    start = time.perf_counter()
-    elapsed = state["wall_time_s"]
     x, y = _tensor(images), torch.from_numpy(np.asarray(labels, np.int64))
+    w = None if weights is None else torch.from_numpy(weights)
     while state["epoch"] < config.epochs:
         model.train()
         order = np.random.default_rng([config.seed, state["epoch"]]).permutation(len(images))
@@ -166,7 +183,11 @@ def train(
         for i in range(0, len(order), config.batch_size):
             batch = torch.from_numpy(order[i : i + config.batch_size])
             optimizer.zero_grad()
-            loss = nn.functional.cross_entropy(model(x[batch]), y[batch])
+            if w is None:
+                loss = nn.functional.cross_entropy(model(x[batch]), y[batch])
+            else:
+                each = nn.functional.cross_entropy(model(x[batch]), y[batch], reduction="none")
+                loss = (each * w[batch]).sum() / w[batch].sum()
             loss.backward()
             optimizer.step()
             losses.append(float(loss.detach()))
@@ -178,9 +199,14 @@ def train(
         state["epoch"] += 1
         if state["epoch"] == config.epochs:
             validate()
-        stats = {"epoch": state["epoch"], "loss": float(np.mean(losses)), "best_val": state["best_val"]}
-        state["history"].append(stats)
         state["wall_time_s"] = elapsed + time.perf_counter() - start
+        stats = {
+            "epoch": state["epoch"],
+            "loss": float(np.mean(losses)),
+            "best_val": state["best_val"],
+            "wall_time_s": round(state["wall_time_s"], 3),
+        }
+        state["history"].append(stats)
         if checkpoint is not None:
             _save(
                 checkpoint,
