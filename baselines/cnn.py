@@ -178,6 +178,10 @@ def run_cnn(args: argparse.Namespace) -> Path:
     card = load_card(args.task)
     card.budget(args.budget)
     hp = load_hyperparams("cnn", args.task)
+    if args.threads is not None:
+        if args.threads < 1:
+            raise UsageError(f"--threads must be a positive number of torch CPU threads, got {args.threads}")
+        hp["threads"] = args.threads
     seeds = parse_seeds(args.seeds) if args.seeds else list(card.train_seeds)
     split = {"train": args.train, "validation": [args.val], "test": [args.test]}
     names = [*args.train, args.val, args.test]
@@ -186,6 +190,12 @@ def run_cnn(args: argparse.Namespace) -> Path:
     demos = {n: station_datasets.load(args.task, n) for n in names}
     tag = "".join(n.lower() for n in args.train)
     base = Path(args.out) / "cnn" / slug(args.task) / tag / args.budget
+    if float(hp.get("hazard_weight", 1.0)) != 1.0:
+        hazard = sum(int(station_datasets.hazard_images(demos[n]).sum()) for n in args.train)
+        total = sum(len(demos[n].labels) for n in args.train)
+        print(
+            f"hazard-stop images: {hazard} of {total} training images weigh {hp['hazard_weight']:g}x in the loss"
+        )
     per_seed = {}
     for seed in tqdm(
         seeds, desc=f"cnn {tag} {args.task} [{args.budget}]", unit="seed", disable=args.no_progress
@@ -321,6 +331,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--publish", action="store_true", help="also copy the results to leaderboards/submissions"
+    )
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch CPU threads (default: the hyperparameters' 1, bit-identical run to run on one machine)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)

@@ -108,7 +108,12 @@ def test_loss_weights_shift_the_decision_toward_the_weighted_images():
     assert p_plain == pytest.approx(1 / 3, abs=0.08) and p_weighted == pytest.approx(5 / 7, abs=0.08)
     epochs = history["history"]
     assert [e["epoch"] for e in epochs] == list(range(1, 61))
-    assert 0 <= history["best_wall_time_s"] <= epochs[-1]["wall_time_s"] == pytest.approx(history["wall_time_s"], abs=1e-3)
+    assert (
+        0
+        <= history["best_wall_time_s"]
+        <= epochs[-1]["wall_time_s"]
+        == pytest.approx(history["wall_time_s"], abs=1e-3)
+    )
 
 
 @pytest.mark.parametrize("weights", [np.ones(2), np.array([1.0, 0.0, 1.0]), np.array([1.0, np.nan, 1.0])])
@@ -192,6 +197,12 @@ def test_baseline_script_missing_dataset_names_the_build_command(capsys):
 def test_baseline_script_rejects_overlapping_splits(capsys):
     assert _run_script(["--task", SMALL, "--train", "D1", "--val", "D1", "--no-progress"]) == 2
     assert "must be different demonstrations" in capsys.readouterr().err
+
+
+def test_baseline_script_rejects_a_bad_thread_count(capsys):
+    assert _run_script(["--task", SMALL, "--train", "D1", "--threads", "0", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "--threads must be a positive number of torch CPU threads, got 0" in err and err.count("\n") == 1
 
 
 @pytest.mark.expensive

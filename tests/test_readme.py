@@ -60,7 +60,7 @@ def test_readme_station_assist_figures_are_the_results_files():
     text = " ".join(
         README.read_text(encoding="utf-8").split("### HRC/StationAssist-v0")[1].split("###")[0].split()
     )
-    slowest = {}
+    slowest, to_best, weights = {}, {}, set()
     for tag, train in (("d1", "D1"), ("d1d2", "D1+D2")):
         data = json.loads(
             (
@@ -77,4 +77,12 @@ def test_readme_station_assist_figures_are_the_results_files():
         ) in text
         assert f"revision {records[0]['protocol_revision']};" in text
         slowest[train] = round(max(data["training"]["train_wall_time_s"].values()))
+        to_best[train] = round(max(data["training"]["train_to_best_s"].values()))
+        weights.add(data["meta"]["hyperparameters"]["hazard_weight"])
     assert f"at most {slowest['D1']} s per seed on D1 and {slowest['D1+D2']} s on D1+D2" in text
+    assert (
+        f"after at most {to_best['D1']} s of training per seed on D1 and {to_best['D1+D2']} s on D1+D2"
+        in text
+    )
+    (weight,) = weights
+    assert f"weigh {weight:g} times as much in the loss" in text
