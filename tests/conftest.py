@@ -19,6 +19,22 @@ def _minari_root(tmp_path, monkeypatch):
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
 
 
+@pytest.fixture
+def hazard_series():
+    """A StationAssist demonstration's time series at 2 Hz (no images): a move at 2 s stopped for a
+    hand at 4 s (held 2 s, no station), on again at 6 s to station 2, held from 9 s; dt = 1 s."""
+    import numpy as np
+
+    from hrc_bench import station_datasets as sd
+
+    times = np.arange(0, 30, 0.5)
+    moves, stops = np.array([2.0, 6.0]), np.array([4.0, 9.0])
+    poses = np.array([[0.0, 0.0, 0.1, 0, 0, 90.0], [0.05, 0.0, 0.10, 0, 0, 0]])
+    labels = sd.label_images(times, moves, stops, sd.stop_stations(moves, stops, poses), dt=1.0)
+    empty = np.zeros(0)
+    return sd.Demonstration(empty, times, labels, empty, moves, stops, poses, labels, {})
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _sb3_logs(tmp_path_factory):
     """SB3's default logger makes a folder per learn() under /tmp; the tests' go in their own temporary one."""

@@ -240,7 +240,7 @@ def test_reference_policies_write_results(tmp_path, capsys):
     assert "unknown reference policy 'psychic'; known: hold, random, oracle" in capsys.readouterr().err
 
 
-def test_baseline_weighs_hazard_stop_images_by_its_hyperparameter():
+def test_baseline_weighs_hazard_stop_images_by_its_hyperparameter(hazard_series):
     sys.path.insert(0, str(ROOT / "baselines"))
     try:
         import cnn as script  # baselines/cnn.py
@@ -248,12 +248,7 @@ def test_baseline_weighs_hazard_stop_images_by_its_hyperparameter():
         sys.path.pop(0)
     from hrc_bench.runs import load_hyperparams
 
-    times = np.arange(0, 30, 0.5)
-    moves, stops = np.array([2.0, 6.0]), np.array([4.0, 9.0])
-    poses = np.array([[0.0, 0.0, 0.1, 0, 0, 90.0], [0.05, 0.0, 0.10, 0, 0, 0]])
-    labels = sd.label_images(times, moves, stops, sd.stop_stations(moves, stops, poses), dt=1.0)
-    empty = np.zeros(0)
-    demo = sd.Demonstration(empty, times, labels, empty, moves, stops, poses, labels, {})
+    demo = hazard_series
     assert script.hazard_weights([demo], 1.0) is None  # the study: the plain mean
     weights = script.hazard_weights([demo, demo], 5.0)
     assert weights.shape == (120,) and sorted(set(weights.tolist())) == [1.0, 5.0]

@@ -252,14 +252,10 @@ def test_labelling_short_stop_is_not_a_station():
     assert set(labels[(times >= 4.0) & (times < 6.0)]) == {0}
 
 
-def test_hazard_images_are_the_stop_images_of_a_stop_at_no_station():
-    """The constructed series of the test above: images held at the 2 s stop on the way, from the series alone."""
-    times = np.arange(0, 30, 0.5)
-    moves, stops = np.array([2.0, 6.0]), np.array([4.0, 9.0])
-    poses = np.array([[0.0, 0.0, 0.1, 0, 0, 90.0], [0.05, 0.0, 0.10, 0, 0, 0]])
-    labels = sd.label_images(times, moves, stops, sd.stop_stations(moves, stops, poses), dt=1.0)
-    empty = np.zeros(0)
-    demo = sd.Demonstration(empty, times, labels, empty, moves, stops, poses, labels, {})
+def test_hazard_images_are_the_stop_images_of_a_stop_at_no_station(hazard_series):
+    """Images held at the 2 s stop on the way (the series of the test above), from the series alone."""
+    demo = hazard_series
+    times = demo.times
     mask = sd.hazard_images(demo)
     # held from 4 s; from 5 s (the move at 6 s minus dt) the labels say "moving to 2" again
     assert times[mask].tolist() == [4.5]
