@@ -281,17 +281,23 @@ def action_log(actions: list[Any]) -> dict[str, Any]:
     return {"actions": [a.tolist() for a in arrays], "action_dtype": str(arrays[0].dtype)}
 
 
-def _git_commit() -> str | None:
+def _git_commit(cwd: str | Path | None = None) -> str | None:
+    """The checkout's commit (of this package's by default), with ``-dirty`` when tracked files differ from it.
+
+    ``None`` outside a git checkout.
+    """
+    where = Path(__file__).resolve().parent if cwd is None else Path(cwd)
     try:
         out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            cwd=Path(__file__).resolve().parent,
-            check=False,
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, cwd=where, check=False
         )
-        return out.stdout.strip() or None
+        commit = out.stdout.strip()
+        if not commit or out.returncode != 0:
+            return None
+        changed = subprocess.run(
+            ["git", "diff", "--quiet", "HEAD", "--"], capture_output=True, timeout=5, cwd=where, check=False
+        )
+        return f"{commit}-dirty" if changed.returncode == 1 else commit
     except (OSError, subprocess.SubprocessError):
         return None
 

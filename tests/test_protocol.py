@@ -119,3 +119,24 @@ def test_a_batched_policy_gives_the_records_of_one_by_one():
     assert len(set(lengths)) > 3 and len({r["return"] for r in one_by_one}) > 3
     # every episode was in the first batch, and each later batch holds the episodes still running
     assert batched.batches == [sum(1 for x in lengths if x > t) for t in range(max(lengths))]
+
+
+def test_results_name_the_commit_and_say_when_the_tree_differs_from_it(tmp_path):
+    import subprocess
+
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    assert protocol._git_commit(tmp_path) is None  # not a checkout
+    git("init", "-q")
+    (tmp_path / "a.py").write_text("x = 1\n")
+    git("add", "a.py")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "a")
+    head = subprocess.run(
+        ["git", "rev-parse", "HEAD"], cwd=tmp_path, capture_output=True, text=True, check=True
+    ).stdout.strip()
+    assert protocol._git_commit(tmp_path) == head
+    (tmp_path / "untracked.txt").write_text("runs and logs do not count\n")
+    assert protocol._git_commit(tmp_path) == head
+    (tmp_path / "a.py").write_text("x = 2\n")
+    assert protocol._git_commit(tmp_path) == f"{head}-dirty"
