@@ -284,6 +284,8 @@ def action_log(actions: list[Any]) -> dict[str, Any]:
 def _git_commit(cwd: str | Path | None = None) -> str | None:
     """The checkout's commit (of this package's by default), with ``-dirty`` when tracked files differ from it.
 
+    The published results under ``leaderboards/`` do not count: publishing one file must not mark the next.
+
     ``None`` outside a git checkout.
     """
     where = Path(__file__).resolve().parent if cwd is None else Path(cwd)
@@ -295,7 +297,11 @@ def _git_commit(cwd: str | Path | None = None) -> str | None:
         if not commit or out.returncode != 0:
             return None
         changed = subprocess.run(
-            ["git", "diff", "--quiet", "HEAD", "--"], capture_output=True, timeout=5, cwd=where, check=False
+            ["git", "diff", "--quiet", "HEAD", "--", ":(top)", ":(top,exclude)leaderboards"],
+            capture_output=True,
+            timeout=5,
+            cwd=where,
+            check=False,
         )
         return f"{commit}-dirty" if changed.returncode == 1 else commit
     except (OSError, subprocess.SubprocessError):

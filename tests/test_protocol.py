@@ -138,5 +138,9 @@ def test_results_name_the_commit_and_say_when_the_tree_differs_from_it(tmp_path)
     assert protocol._git_commit(tmp_path) == head
     (tmp_path / "untracked.txt").write_text("runs and logs do not count\n")
     assert protocol._git_commit(tmp_path) == head
+    (tmp_path / "leaderboards").mkdir()
+    (tmp_path / "leaderboards" / "r.json").write_text("{}\n")
+    git("add", "leaderboards/r.json")
+    assert protocol._git_commit(tmp_path) == head  # a published results file does not count
     (tmp_path / "a.py").write_text("x = 2\n")
     assert protocol._git_commit(tmp_path) == f"{head}-dirty"
