@@ -58,8 +58,12 @@ def train_seed(
     run_dir: Path,
     tag: str,
     progress: bool,
+    weights: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """Train one seed (resuming from its checkpoint), measure accuracy, evaluate in closed loop."""
+    """Train one seed (resuming from its checkpoint), measure accuracy, evaluate in closed loop.
+
+    ``weights``: the training images' loss weights (:func:`hazard_weights`), ``None`` for the plain mean.
+    """
     import torch
     from tqdm.auto import tqdm
 
@@ -96,7 +100,6 @@ def train_seed(
     )
     images = np.concatenate([demos[n].images for n in split["train"]])
     labels = np.concatenate([demos[n].labels for n in split["train"]])
-    weights = hazard_weights([demos[n] for n in split["train"]], float(hp.get("hazard_weight", 1.0)))
     val = split["validation"]
     bar = tqdm(
         total=config.epochs, desc=f"cnn {tag} seed {seed}", unit="epoch", disable=not progress, leave=False
@@ -190,11 +193,11 @@ def run_cnn(args: argparse.Namespace) -> Path:
     demos = {n: station_datasets.load(args.task, n) for n in names}
     tag = "".join(n.lower() for n in args.train)
     base = Path(args.out) / "cnn" / slug(args.task) / tag / args.budget
-    if float(hp.get("hazard_weight", 1.0)) != 1.0:
-        hazard = sum(int(station_datasets.hazard_images(demos[n]).sum()) for n in args.train)
-        total = sum(len(demos[n].labels) for n in args.train)
+    weights = hazard_weights([demos[n] for n in args.train], float(hp.get("hazard_weight", 1.0)))
+    if weights is not None:
         print(
-            f"hazard-stop images: {hazard} of {total} training images weigh {hp['hazard_weight']:g}x in the loss"
+            f"hazard-stop images: {int(np.sum(weights != 1.0))} of {len(weights)} training images weigh "
+            f"{hp['hazard_weight']:g}x in the loss"
         )
     per_seed = {}
     for seed in tqdm(
@@ -211,6 +214,7 @@ def run_cnn(args: argparse.Namespace) -> Path:
             base / f"seed{seed}",
             tag,
             not args.no_progress,
+            weights,
         )
     records = [r for s in seeds for r in per_seed[s]["records"]]
     acc = {str(s): per_seed[s]["accuracy"] for s in seeds}
