@@ -373,6 +373,7 @@ def run_cnn(args: argparse.Namespace) -> Path:
             "trained_with": trained_with(demos, train_names),
             "time": run_log.time_block(times, elapsed),
         },
+        human_minutes=card.human_minutes_for(args.budget, f"cnn-{tag}"),
     )
     if args.budget == "sitting":  # smoke's and full's files stay as they were
         results["training"]["demonstration"] = sitting_block(demos[station_datasets.SITTING])

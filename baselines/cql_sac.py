@@ -445,6 +445,8 @@ def run(
         },
         wall_time_s=sum(per_seed[s]["train_wall_time_s"] for s in seeds),
         training=training,
+        # the card's minutes are the reference datasets' (the mixed tier's recording); others unrecorded
+        human_minutes=card.human_minutes_for(budget, algo) if tier == "mixed" else None,
     )
     name = f"{algo}_{tier}_{slug(task)}_{budget}.json"
     path = atomic_write_json(out / "submissions" / name, results)

@@ -96,6 +96,11 @@ class TaskCard:
     """``[protocol.record_kwargs]``: the env keyword arguments an episode record may carry in its
     ``env_kwargs``, each with the values the protocol evaluates (TeleopAssist's ``control``);
     empty for a task whose records carry none."""
+    human_minutes: dict[str, dict[str, float]] = field(default_factory=dict)
+    """``[protocol.human_minutes.<tier>]``: the minutes of a person's time each reference method's
+    training takes at that tier (policy id -> minutes, at the study's pace; 0 where no person takes
+    part), and ``limit``, the most a results file at that tier may record (see
+    :meth:`human_minutes_limit`)."""
 
     @property
     def version(self) -> int:
@@ -130,6 +135,19 @@ class TaskCard:
         if tier is None or "episodes_per_condition" not in tier.values:
             return self
         return replace(self, episodes_per_product=tier["episodes_per_condition"])
+
+    def human_minutes_for(self, budget: str, policy: str) -> float | None:
+        """The card's human minutes for a reference method's training at ``budget``, or ``None``."""
+        value = self.human_minutes.get(budget, {}).get(policy)
+        return None if value is None else float(value)
+
+    def human_minutes_limit(self, budget: str) -> float | None:
+        """The most human minutes a results file at ``budget`` may record: the tier's ``limit``, else the
+        largest of its reference methods' (``None``: the card sets no bound for that budget)."""
+        tier = self.human_minutes.get(budget)
+        if not tier:
+            return None
+        return float(tier["limit"] if "limit" in tier else max(tier.values()))
 
     def budget(self, name: str) -> Budget:
         if name not in self.budgets:
@@ -278,6 +296,9 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         eval_humans=_str_list(protocol, "eval_humans", where_p) if "eval_humans" in protocol else None,
         suite_entries=_suite_entries(data.get("suite", {}), f"{path} [suite]"),
         record_kwargs=_record_kwargs(protocol.get("record_kwargs", {}), f"{path} [protocol.record_kwargs]"),
+        human_minutes=_human_minutes(
+            protocol.get("human_minutes", {}), budgets, f"{path} [protocol.human_minutes]"
+        ),
     )
     if set(card.train_seeds) & set(card.eval_seeds):
         raise CardError(
@@ -292,6 +313,27 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
     if card.max_episode_steps < 1 or card.episodes_per_product < 1:
         raise CardError(f"{path}: max_episode_steps and episodes_per_product must be positive")
     return card
+
+
+def _human_minutes(table: Any, budgets: dict[str, Budget], where: str) -> dict[str, dict[str, float]]:
+    """``[protocol.human_minutes]``: per budget tier, policy id (or ``limit``) -> non-negative minutes."""
+    if not isinstance(table, dict):
+        raise CardError(f"{where}: must be a table of budget tiers, got {table!r}")
+    out = {}
+    for tier, values in table.items():
+        if tier not in budgets:
+            raise CardError(f"{where}: {tier!r} is not a budget of the card; it has {sorted(budgets)}")
+        if (
+            not isinstance(values, dict)
+            or not values
+            or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and 0 <= v < float("inf")
+                for v in values.values()
+            )
+        ):
+            raise CardError(f"{where}.{tier}: values must be non-negative minutes, got {values!r}")
+        out[tier] = {k: float(v) for k, v in values.items()}
+    return out
 
 
 def load_card_file(path: str | Path) -> TaskCard:

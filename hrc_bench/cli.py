@@ -171,6 +171,14 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     from hrc_bench.protocol import evaluate, results_file
 
     card = load_card(args.task).evaluated_at(args.budget)  # a tier may evaluate fewer episodes
+    limit = card.human_minutes_limit(args.budget)
+    if args.human_minutes is not None and not (
+        0 <= args.human_minutes <= (limit if limit is not None else 1e6)  # nan and inf fail too
+    ):
+        raise UsageError(
+            f"--human-minutes {args.human_minutes:g}: expected minutes from 0 to "
+            f"{1e6 if limit is None else limit:g} at budget {args.budget!r} (the card's limit)"
+        )
     env = gym.make(args.task)
     seeds: list[int | None]
     if args.train_seeds is not None:
@@ -196,6 +204,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         budget=args.budget,
         train_seeds=[s for s in seeds if s is not None],
         wall_time_s=time.perf_counter() - start,
+        human_minutes=args.human_minutes,
     )
     if args.out:
         atomic_write_json(args.out, results)
@@ -470,6 +479,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="none",
         choices=(*BUDGET_TIERS, "none"),
         help="the task card's budget tier the policy was trained at (none: not trained)",
+    )
+    p.add_argument(
+        "--human-minutes",
+        type=float,
+        default=None,
+        help="minutes of a person's time the training used (training.human_minutes), at most the "
+        "card's limit for --budget (its [protocol.human_minutes]; sitting: about 30)",
     )
     p.add_argument("--out", default=None, help="results file to write (JSON)")
     p.set_defaults(func=cmd_evaluate)

@@ -457,6 +457,29 @@ def check_protocol(results: Results, card: TaskCard) -> None:
                 f"{name}: policy {policy!r} train_seed {train_seed} has no episodes on eval_seed {e} with "
                 f"human {h!r}; a leaderboard run is evaluated on every eval seed and evaluation human"
             )
+    check_human_minutes(results, card)
+
+
+def check_human_minutes(results: Results, card: TaskCard) -> None:
+    """``training.human_minutes``, where a file records it, is minutes within its tier's limit.
+
+    A tier is defined by the person's time it allows (the card's ``[protocol.human_minutes]``): a
+    file cannot claim the ``sitting`` tier for training that took a person longer.
+    """
+    if "human_minutes" not in (results.training or {}):
+        return
+    value = (results.training or {})["human_minutes"]
+    budget = results.meta["budget"]
+    limit = card.human_minutes_limit(budget)
+    if not _is_number(value) or value < 0:
+        raise ResultsError(
+            f"{results.path}: training.human_minutes must be a non-negative number of minutes, got {shown(value)}"
+        )
+    if limit is not None and value > limit:
+        raise ResultsError(
+            f"{results.path}: training.human_minutes is {value:g} but the {budget!r} budget of {card.id} allows "
+            f"at most {limit:g} minutes of a person's time; file it under a larger budget"
+        )
 
 
 def _csv_cell(text: str) -> str:
@@ -546,16 +569,51 @@ def training_column(files: Sequence[Results]) -> tuple[str, dict[str, str]] | No
     return None
 
 
+Column = tuple[str, dict[str, str]]
+"""A table column beside the scores: its header and its cell per results file name."""
+
+
+def _trained(results: Results) -> bool:
+    return any(r["train_seed"] is not None for r in results.records)
+
+
+def human_minutes(results: Results) -> float | None:
+    """The minutes of a person's time the file's training used (``training.human_minutes``), or ``None``."""
+    value = (results.training or {}).get("human_minutes")
+    return float(value) if isinstance(value, int | float) and _is_number(value) else None
+
+
+def cost_columns(files: Sequence[Results]) -> list[Column]:
+    """What each trained row cost: the person's minutes and the computer's (``meta.wall_time_s``).
+
+    "-" for an untrained reference policy, "not recorded" for a trained one whose file does not say.
+    """
+
+    def minutes(results: Results, value: float | None) -> str:
+        if not _trained(results):
+            return "-"
+        return "not recorded" if value is None else f"{value:.1f}"
+
+    def compute(results: Results) -> float | None:
+        wall = results.meta.get("wall_time_s")
+        return wall / 60 if isinstance(wall, int | float) and _is_number(wall) else None
+
+    return [
+        ("human time (min)", {r.path.name: minutes(r, human_minutes(r)) for r in files}),
+        ("compute (min)", {r.path.name: minutes(r, compute(r)) for r in files}),
+    ]
+
+
 def _cells(
     summaries: Sequence[Summary],
-    column: tuple[str, dict[str, str]] | None = None,
+    columns: Sequence[Column] = (),
     verified: dict[str, bool] | None = None,
 ) -> tuple[list[str], list[list[str]]]:
-    """The table's header and cells, with the training column and the verified column if given."""
+    """The table's header and cells, with the given columns and the verified column if given."""
     header, rows = table_rows(summaries)
-    if column is not None:
-        header = [*header, column[0]]
-        rows = [[*row, column[1].get(s.source, "-")] for row, s in zip(rows, summaries, strict=True)]
+    for title, cells in columns:
+        header = [*header, title]
+        rows = [[*row, cells.get(s.source, "-")] for row, s in zip(rows, summaries, strict=True)]
     if verified is not None:
         header = [*header, "verified"]
         rows = [
@@ -567,10 +625,10 @@ def _cells(
 def _with_source(
     summaries: Sequence[Summary],
     markdown: bool,
-    column: tuple[str, dict[str, str]] | None = None,
+    columns: Sequence[Column] = (),
     verified: dict[str, bool] | None = None,
 ) -> str:
-    header, rows = _cells(summaries, column, verified)
+    header, rows = _cells(summaries, columns, verified)
     rows = [[*row, f"`{s.source}`" if markdown else s.source] for row, s in zip(rows, summaries, strict=True)]
     return render_table([*header, "submission"], rows, markdown=markdown)
 
@@ -580,7 +638,7 @@ def _markdown(
     card: TaskCard,
     overall: list[Summary],
     by_human: list[Summary],
-    column: tuple[str, dict[str, str]] | None,
+    columns: Sequence[Column],
     verified: dict[str, bool] | None = None,
     source: str = "leaderboards/submissions",
 ) -> str:
@@ -608,7 +666,7 @@ def _markdown(
         f"- Normalized IQM: {norm}.",
         "- One table per budget tier, the headline `sitting` first, then the `full` asymptote; the "
         "untrained reference policies are in each. Rows sorted by IQM, highest first."
-        + TRAINING_NOTES.get(column[0] if column else "", "").format(card=card),
+        + "".join(TRAINING_NOTES.get(title, "") for title, _ in columns).format(card=card),
         "- Verified: `hrc-bench verify` replayed every recorded episode's actions from its seed and got "
         "back every recorded number (a stamp in `leaderboards/verified/` for this file's exact bytes).",
     ]
@@ -619,7 +677,7 @@ def _markdown(
             "",
             note,
             "",
-            _with_source(rows, markdown=True, column=column, verified=verified),
+            _with_source(rows, markdown=True, columns=columns, verified=verified),
         ]
     lines += [
         "",
@@ -670,6 +728,11 @@ TRAINING_NOTES = {
     "least 3, very bad = fewer.",
     "test % (validation %)": " Test % (validation %): the classifier's accuracy on the held-out test "
     "(validation) demonstration against Algorithm 1's labels, mean over the train seeds (the study's Table II).",
+    "human time (min)": " Human time: the minutes of a person's time the training used, at the study's "
+    "pace (the file's `training.human_minutes`; the reference methods' are derived in the task card's "
+    "`[protocol.human_minutes]`, and a file at a tier may record at most the card's limit for it). "
+    "Compute: the training's wall time in minutes, summed over the seeds (`meta.wall_time_s`, on the "
+    "file's `meta.hardware`).",
 }
 
 
@@ -702,19 +765,19 @@ def _plots(task_slug: str, out_dir: Path) -> list[tuple[str, str]]:
 def _html_table(
     title: str,
     summaries: Sequence[Summary],
-    column: tuple[str, dict[str, str]] | None,
+    columns: Sequence[Column],
     verified: dict[str, bool] | None,
     out_dir: Path,
     submissions_dir: Path,
 ) -> Any:
     from hrc_bench.leaderboard_html import Table
 
-    header, rows = _cells(summaries, column, verified)
+    header, rows = _cells(summaries, columns, verified)
     rows = [[*row, s.source] for row, s in zip(rows, summaries, strict=True)]
     prefix = _relative(submissions_dir, out_dir)
     links = [f"{prefix}/{s.source}" if prefix else None for s in summaries]
-    columns = list(zip(*rows, strict=True)) if rows else []
-    numeric = [bool(rows) and _numeric_column(c) for c in columns] or None
+    cells = list(zip(*rows, strict=True)) if rows else []
+    numeric = [bool(rows) and _numeric_column(c) for c in cells] or None
     return Table(title, [*header, "submission"], rows, numeric=numeric, links=links)
 
 
@@ -778,6 +841,7 @@ def build_leaderboard(
         card = cards[task] = _card(files[0])
         overall, by_human = [], []
         column = training_column(files)
+        columns = [*([column] if column else []), *cost_columns(files)]
         seen: dict[tuple[str, str], str] = {}
         for results in files:
             rows = _summaries(results, card, ("policy",))
@@ -793,14 +857,14 @@ def build_leaderboard(
         if headlines is not None:
             headlines.append(headline(task, card, _ranked(overall)))
         out = out_dir / slug(task)  # a variant id gets its own tables, under its parent's protocol
-        markdown = _markdown(task, card, _ranked(overall), by_human, column, verified, source)
+        markdown = _markdown(task, card, _ranked(overall), by_human, columns, verified, source)
         header, cross = suite.cross_partner(files, card)
         markdown += "\n## Across partners\n\n" + CROSS_NOTE + "\n\n" + render_table(header, cross) + "\n"
         written.append(atomic_write_text(out.with_suffix(".md"), markdown))
         written.append(atomic_write_text(out.with_suffix(".csv"), _csv(_ranked(overall), verified)))
         tables = [
             *(
-                _html_table(title, rows, column, verified, out_dir, submissions_dir)
+                _html_table(title, rows, columns, verified, out_dir, submissions_dir)
                 for title, _, rows in tier_sections(_ranked(overall))
             ),
             Table(

@@ -331,14 +331,20 @@ def results_file(
     hyperparameters: dict[str, Any] | None = None,
     wall_time_s: float | None = None,
     training: dict[str, Any] | None = None,
+    human_minutes: float | None = None,
 ) -> dict[str, Any]:
     """A results file (metadata plus episode records), as ``hrc-bench score`` and leaderboards read it.
 
     ``wall_time_s`` (``meta.wall_time_s``, s) is what the records cost: a trained baseline gives
     its training time summed over seeds and over every attempt (evaluation not included; the
     same as ``training.time.train_time_total_s``, see :mod:`hrc_bench.run_log`), ``hrc-bench
-    evaluate`` and the reference policies the evaluation's wall time.
+    evaluate`` and the reference policies the evaluation's wall time. ``human_minutes``
+    (``training.human_minutes``) is the person's time the training used, at the study's pace (a
+    reference method's is its task card's ``[protocol.human_minutes]``); ``None`` leaves it out.
     """
+    training = dict(training or {})
+    if human_minutes is not None:
+        training["human_minutes"] = round(float(human_minutes), 2)
     return {
         "schema": RESULTS_SCHEMA,
         "meta": {
@@ -355,7 +361,7 @@ def results_file(
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         },
         "records": records,
-        "training": training or {},
+        "training": training,
     }
 
 

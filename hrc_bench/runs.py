@@ -325,6 +325,7 @@ def train_and_evaluate(
             "elapsed_s": round(elapsed, 3),
             "time": run_log.time_block(times, elapsed),
         },
+        human_minutes=card.human_minutes_for(budget, algo),
     )
     name = f"{algo}_{slug(task)}_{budget}.json"
     path = atomic_write_json(Path(out) / "submissions" / name, results)

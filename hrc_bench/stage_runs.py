@@ -401,6 +401,7 @@ def _write(
             **extra,
             "time": run_log.time_block(times, time.perf_counter() - start),
         },
+        human_minutes=card.human_minutes_for(budget, method),
     )
     name = f"{method}_{slug(card.id)}_{budget}.json"
     path = atomic_write_json(Path(out) / "submissions" / name, results)

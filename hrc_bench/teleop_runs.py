@@ -612,6 +612,7 @@ def train_and_evaluate(
             }
             if is_trained
             else {},
+            human_minutes=card.human_minutes_for(budget, "tqc_her") if is_trained else None,
         )
         name = f"{FILES[mode]}_{slug(env_id)}_{budget}.json"
         paths.append(atomic_write_json(Path(out) / "submissions" / name, results))
