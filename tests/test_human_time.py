@@ -97,7 +97,9 @@ def test_a_sitting_file_claiming_more_than_the_sitting_is_refused(tmp_path: Path
 @pytest.mark.parametrize("claim", [-1, "25", None, True])
 def test_human_minutes_must_be_minutes(tmp_path: Path, claim: Any) -> None:
     path = _with(tmp_path, DQN_SITTING, human_minutes=claim)
-    with pytest.raises(ResultsError, match=r"training\.human_minutes must be a non-negative number of minutes"):
+    with pytest.raises(
+        ResultsError, match=r"training\.human_minutes must be a non-negative number of minutes"
+    ):
         validate(path, require_actions=False)
 
 
