@@ -64,7 +64,9 @@ def dataset_id(task_id: str, tier: str) -> str:
 
 
 def datasets_root() -> Path:
-    return Path(os.environ.get("MINARI_DATASETS_PATH", Path.home() / ".minari" / "datasets"))
+    # Absolute: Minari resolves a relative root against its own working paths (a relative
+    # MINARI_DATASETS_PATH doubled the path in a build).
+    return Path(os.environ.get("MINARI_DATASETS_PATH", Path.home() / ".minari" / "datasets")).absolute()
 
 
 def _episode_buffers(task_id: str, tier: str) -> list[Any]:

@@ -69,3 +69,12 @@ def test_crashed_build_leaves_nothing(monkeypatch):
     root = datasets.datasets_root()
     assert not (root / datasets.dataset_id(TASK, "expert")).exists()
     assert not [p for p in root.iterdir() if p.name.startswith(".build-")]
+
+
+def test_a_relative_datasets_path_builds_and_loads(tmp_path, monkeypatch):
+    """``MINARI_DATASETS_PATH=runs/minari`` (relative, as a user types it) builds where it says."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", "runs/minari")
+    datasets.build(TASK, "expert")
+    assert (tmp_path / "runs" / "minari" / datasets.dataset_id(TASK, "expert")).is_dir()
+    assert datasets.load(TASK, "expert").total_episodes == 3
