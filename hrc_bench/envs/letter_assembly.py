@@ -128,7 +128,9 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
     the next letter of the intended product. `mistake-p` gives the wrong response with
     probability p; `impatient-k` fetches the next part after k rejections in a row (human
     effort, `info["human"]["fetched"]`); `prefers-word[-p]` intends that word with
-    probability p. The person's noise comes from a stream derived from the reset seed,
+    probability p; `changes-word-k` changes their word once k parts are assembled: they want
+    the rest of another product (drawn among those the free blocks can spell; none, no change),
+    which the observation does not show (`info["human"]["product"]` does). The person's noise comes from a stream derived from the reset seed,
     separate from the world's. `info["human"]` holds the response this step.
 
     ## Safety
@@ -173,6 +175,7 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         self._assembly: list[int] = []
         self._word = ""
         self._product = self.products[0]
+        self._change_draw: float | None = None  # a changes-word person's draw, until the change
         self._rejections_in_a_row = 0
         self._ended = NOT_STARTED  # "" while an episode runs; else why step() is refused
         self._counts = {
@@ -196,6 +199,11 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         self._assembly.append(block)
         self._word += self.blocks[block]
         self._used[block] = True
+        if self._change_draw is not None and len(self._assembly) == self.profile.changes_word_at:
+            free = "".join(self.blocks[i] for i in self.free_blocks())
+            changed = self.human.changed_word(self._product, self.products, free, self._change_draw)
+            self._change_draw = None  # once an episode
+            self._product = changed or self._product
 
     @property
     def word(self) -> str:
@@ -206,7 +214,7 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
 
     @property
     def product(self) -> str:
-        """The product the person intends this episode."""
+        """The word the person wants: the episode's product, or the changed word of a ``changes-word-K`` person."""
         return self._product
 
     @property
@@ -244,6 +252,7 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         else:
             index = self.human.choose_product(self.products, self._human_rng)
         self._product = self.products[index]
+        self._change_draw = self.human.change_draw(self._human_rng)
 
         self._obs[:] = 0.0
         self._used = [False] * self.n_blocks
@@ -251,11 +260,12 @@ class LetterAssemblyEnv(gym.Env[np.ndarray, np.int64]):
         self._word = ""
         self._rejections_in_a_row = 0
         self._counts = dict.fromkeys(self._counts, 0)
-        first = self._free_block(self._product[0])
+        product = self._product
+        first = self._free_block(product[0])
         assert first is not None  # resolve_blocks guarantees every product can be spelled
-        self._place(first)
+        self._place(first)  # a changes-word-1 person changes here
         self._ended = ""
-        return self._obs.copy(), {"product": self._product, "word": self.word}
+        return self._obs.copy(), {"product": product, "word": self.word}
 
     def step(self, action: Any):
         if self._ended:

@@ -39,7 +39,8 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
         self.products = tuple(products)
         self.blocks = resolve_blocks(self.products, blocks)
         self.profile = get_profile(human)
-        self._product_probs = OracleAcceptor(self.profile).product_probabilities(self.products)
+        self._human = OracleAcceptor(self.profile)
+        self._product_probs = self._human.product_probabilities(self.products)
         self.max_episode_steps = max_episode_steps
         self.n_blocks = len(self.blocks)
         self.max_len = max(len(w) for w in self.products)
@@ -50,7 +51,8 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
 
         letters = sorted(set(self.blocks))
-        code = {c: i for i, c in enumerate(letters)}
+        self._letters = letters
+        code = self._code = {c: i for i, c in enumerate(letters)}
         self._block_letter = np.array([code[c] for c in self.blocks], np.int64)
         # Products as letter codes, padded with -1 (never matches a block).
         self._product_letters = np.full((len(self.products), self.max_len), -1, np.int64)
@@ -63,6 +65,10 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
         self._used = np.zeros((n, self.n_blocks), bool)
         self._length = np.zeros(n, np.int64)
         self._product = np.zeros(n, np.int64)
+        # The word each person wants, as letter codes padded with -1: the product's, or a changed word.
+        self._target = np.full((n, self.max_len), -1, np.int64)
+        self._target_len = np.zeros(n, np.int64)
+        self._change_draw = np.full(n, np.nan)  # a changes-word person's draw, NaN once used (or never)
         self._in_a_row = np.zeros(n, np.int64)
         self._flawed = np.zeros(n, bool)
         self._steps = np.zeros(n, np.int64)
@@ -79,6 +85,17 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
         self._obs[rows, self._length[rows], blocks] = 1.0
         self._used[rows, blocks] = True
         self._length[rows] += 1
+        k = self.profile.changes_word_at
+        if k is not None:  # the single env's rule, row by row (a change happens once an episode)
+            for row in rows[(self._length[rows] == k) & ~np.isnan(self._change_draw[rows])]:
+                intended = "".join(self._letters[c] for c in self._target[row, : self._target_len[row]])
+                free = "".join(b for b, used in zip(self.blocks, self._used[row], strict=True) if not used)
+                changed = self._human.changed_word(intended, self.products, free, self._change_draw[row])
+                self._change_draw[row] = np.nan
+                if changed is not None:
+                    self._target[row] = -1
+                    self._target[row, : len(changed)] = [self._code[c] for c in changed]
+                    self._target_len[row] = len(changed)
 
     def _reset_rows(self, rows: np.ndarray) -> None:
         if rows.size == 0:
@@ -86,13 +103,17 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
         self._product[rows] = self._human_rng.choice(
             len(self.products), size=rows.size, p=self._product_probs
         )
+        self._target[rows] = self._product_letters[self._product[rows]]
+        self._target_len[rows] = self._product_len[self._product[rows]]
+        if self.profile.changes_word_at is not None:
+            self._change_draw[rows] = self._human_rng.random(rows.size)
         self._obs[rows] = 0.0
         self._used[rows] = False
         self._length[rows] = 0
         self._in_a_row[rows] = 0
         self._flawed[rows] = False
         self._steps[rows] = 0
-        first, _ = self._first_free(rows, self._product_letters[self._product[rows], 0])
+        first, _ = self._first_free(rows, self._target[rows, 0])
         self._place(rows, first)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -121,7 +142,7 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
         used = self._used[rows, actions]
         invalid = used & live
         valid = ~used & live
-        needed = self._product_letters[self._product, np.minimum(self._length, self.max_len - 1)]
+        needed = self._target[rows, np.minimum(self._length, self.max_len - 1)]
         right = self._block_letter[actions] == needed
         if self.profile.mistake_rate > 0:
             mistake = self._human_rng.random(self.num_envs) < self.profile.mistake_rate
@@ -143,10 +164,10 @@ class LetterAssemblyVectorEnv(gym.vector.VectorEnv):
             self._in_a_row[fetch_rows[has]] = 0
 
         self._steps += live
-        terminated = live & (self._length == self._product_len[self._product])
+        terminated = live & (self._length == self._target_len)
         flawed = rows[self._flawed & ~terminated]
         if flawed.size:
-            next_letter = self._product_letters[self._product[flawed], self._length[flawed]]
+            next_letter = self._target[flawed, self._length[flawed]]
             _, has_next = self._first_free(flawed, next_letter)
             terminated[flawed[~has_next]] = True
         truncated = live & ~terminated & (self._steps >= self.max_episode_steps)

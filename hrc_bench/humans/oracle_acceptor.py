@@ -4,11 +4,14 @@ The person intends one product (a word). The robot offers one block at a time; t
 accepts it iff its letter is the next letter of the intended word (blocks with the same
 letter are interchangeable), otherwise puts it back. Profiles add the established
 simulated-teacher imperfections with explicit rates: mistaken feedback, impatience, and a
-preference over products.
+preference over products; and a person who changes their word midway (``changes-word-K``): once
+K parts are assembled they want the rest of another product instead, which the observation (the
+parts assembled) does not show; only the rejections do.
 """
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -35,12 +38,21 @@ class OracleAcceptorProfile:
     """The product the person chooses more often (``None``: all products equally often); upper case."""
     preference: float = 0.8
     """Probability of choosing ``preferred_product``; the rest is shared equally. In [0, 1]."""
+    changes_word_at: int | None = None
+    """Once this many parts are assembled, the person wants the rest of another product: the word
+    becomes the first ``changes_word_at`` letters they intended and the rest of one of the other
+    products, drawn among those whose remaining letters the free blocks can spell (no change if
+    none can); ``None`` never. An integer in [1, 49] (below ``MAX_IMPATIENCE``)."""
 
     def __post_init__(self) -> None:
         check_range("mistake_rate", self.mistake_rate, 0.0, 1.0)
         if self.impatience is not None:
             check_range("impatience", self.impatience, 1, MAX_IMPATIENCE, integer=True, unit="rejections")
         check_range("preference", self.preference, 0.0, 1.0)
+        if self.changes_word_at is not None:
+            check_range(
+                "changes_word_at", self.changes_word_at, 1, MAX_IMPATIENCE - 1, integer=True, unit="parts"
+            )
         if self.preferred_product is not None and (
             not isinstance(self.preferred_product, str)
             or self.preferred_product != self.preferred_product.upper()
@@ -87,6 +99,31 @@ class OracleAcceptor:
         # One draw per response, always, so the human stream stays aligned across policies.
         mistake = bool(rng.random() < self.profile.mistake_rate)
         return right != mistake, mistake
+
+    def change_draw(self, rng: np.random.Generator) -> float | None:
+        """At reset: the uniform draw that later picks the new word (``None`` if the person never changes).
+
+        Drawn at reset, whatever the policy does, so the human stream stays aligned across policies.
+        """
+        return None if self.profile.changes_word_at is None else float(rng.random())
+
+    def changed_word(
+        self, intended: str, products: Sequence[str], free_letters: str, draw: float
+    ) -> str | None:
+        """The word the person wants once ``changes_word_at`` parts are assembled, or ``None`` (no change).
+
+        ``intended`` is the word they wanted until now, ``free_letters`` the letters of the unused
+        blocks; the candidates are the other products longer than the assembly whose remaining letters
+        the free blocks can spell, in the task's order, and ``draw`` (from :meth:`change_draw`) picks one.
+        """
+        k = self.profile.changes_word_at
+        if k is None or k >= len(intended):
+            return None
+        free = Counter(free_letters)
+        candidates = [w for w in products if w != intended and len(w) > k and not Counter(w[k:]) - free]
+        if not candidates:
+            return None
+        return intended[:k] + candidates[min(int(draw * len(candidates)), len(candidates) - 1)][k:]
 
     def fetches_after(self, rejections_in_a_row: int) -> bool:
         """Whether the person gives up on the robot and fetches the next part themselves."""

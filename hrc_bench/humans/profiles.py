@@ -2,7 +2,8 @@
 
 Names follow the simulated-teacher pattern: ``oracle`` is perfect; suffixes give explicit
 rates (``mistake-0.1`` errs in 10% of responses, ``impatient-2`` fetches the part after two
-rejections in a row, ``prefers-robotics-0.8`` chooses ROBOTICS 80% of the time). Any name
+rejections in a row, ``prefers-robotics-0.8`` chooses ROBOTICS 80% of the time,
+``changes-word-2`` wants the rest of another product once 2 parts are assembled). Any name
 of those forms is accepted; the named sets below are what task cards refer to. Each number
 must be in its parameter's range, stated in the profile dataclass's docstring (a one-line
 ``ValueError`` says which range otherwise).
@@ -44,6 +45,8 @@ NAMED: dict[str, tuple[str, ...]] = {
         "impatient-3",
         "prefers-robotics",
         "prefers-infotech-0.8",
+        "changes-word-2",
+        "changes-word-4",
     ),
 }
 
@@ -56,6 +59,7 @@ _PATTERNS: dict[str, _Patterns] = {
             re.compile(r"prefers-([a-z]+)(?:-(0(?:\.\d+)?|1(?:\.0+)?))?"),
             lambda m: {"preferred_product": m[1].upper(), "preference": float(m[2] or 0.8)},
         ),
+        (re.compile(r"changes-word-([1-9]\d*)"), lambda m: {"changes_word_at": int(m[1])}),
     ],
 }
 
@@ -85,7 +89,7 @@ def get_profile(human: str | Profile, kind: str = "oracle_acceptor") -> Profile:
         return OracleAcceptorProfile(name=human, **params)
     raise ValueError(
         f"unknown human profile {short_repr(human)} for {kind}; known profiles: {', '.join(profile_names(kind))} "
-        "(or mistake-P, impatient-K, prefers-WORD[-P])"
+        "(or mistake-P, impatient-K, prefers-WORD[-P], changes-word-K)"
     )
 
 
