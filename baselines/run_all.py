@@ -1,10 +1,11 @@
 """Train and evaluate every reference baseline of the suite at one budget, several jobs at a time.
 
-    python baselines/run_all.py [--budget smoke|full] [--jobs N] [--out DIR] [--publish]
+    python baselines/run_all.py [--budget smoke|sitting|full] [--jobs N] [--out DIR] [--publish]
                                 [--only NAME ...] [--list]
 
 This is the main job behind ``make smoke`` and ``make full``: the dataset builds, the baselines
 of the five tasks and their reference policies, as one plan of jobs with their dependencies
+(``--budget sitting``: the headline tier's, :func:`sitting_plan`)
 (``hrc_bench.jobs``). Jobs run ``--jobs`` at a time (default: one per core; each uses one
 core), each into DIR/logs/<job>.log; a line is printed as each starts and ends, with a failed
 job's last log lines. Every script resumes from its checkpoints, so after a crash or Ctrl-C the
@@ -36,6 +37,8 @@ def _cli() -> str:
 
 def plan(budget: str, out: str, publish: bool) -> list[Job]:
     """The jobs of ``budget``, in the order of the README; costs are seconds measured on 2 cores."""
+    if budget == "sitting":
+        return sitting_plan(out, publish)
     py = sys.executable
     cli = _cli()
     pub = ("--publish",) if publish else ()
@@ -144,6 +147,68 @@ def plan(budget: str, out: str, publish: bool) -> list[Job]:
     return jobs
 
 
+def sitting_plan(out: str, publish: bool) -> list[Job]:
+    """The ``sitting`` tier's jobs: every reference and comparison method, 5 seeds (10 runs for TD3), on
+    the tier's own datasets, then each study's paired comparison (``hrc-bench compare``).
+
+    The untrained reference policies are the same at every tier (``anchors.py``, the CNN's
+    ``--reference``); TeleopAssist's operator references come with the TQC + HER job. Costs are
+    seconds of one core: measured where a sitting run was made (LetterAssembly's, TeleopAssist's),
+    else estimated from the ``full`` runs' times.
+    """
+    py, cli = sys.executable, _cli()
+    pub = ("--publish",) if publish else ()
+    o = ("--out", out, *pub)
+    b = ("--budget", "sitting")
+
+    def script(name: str, *args: str) -> tuple[str, ...]:
+        return (py, f"baselines/{name}.py", *args, *b, *o)
+
+    def data(task: str, *args: str) -> tuple[str, ...]:
+        return (cli, "datasets", "build", "--task", task, *args)
+
+    # hrc-bench compare writes the paired difference of two results files beside the tables
+    sub = f"{out}/submissions" if not publish else "leaderboards/submissions"
+
+    def compare(name: str, a: str, b_: str, after: tuple[str, ...]) -> Job:
+        return Job(
+            name,
+            (cli, "compare", f"{sub}/{a}_sitting.json", f"{sub}/{b_}_sitting.json",
+             "--out", f"{out}/compare/{name.removeprefix('compare-')}_sitting.json"),
+            after, 5,
+        )  # fmt: skip
+
+    return [
+        Job("letter-data", data(LETTER), cost=20),
+        Job("dqfd-letter", script("dqfd", "--task", LETTER, "--seeds", "0-4"), ("letter-data",), 260),
+        Job("dqn-letter", script("dqfd", "--algo", "dqn", "--task", LETTER, "--seeds", "0-4"), ("letter-data",), 35),
+        Job("anchors-letter", (py, "baselines/anchors.py", "--task", LETTER, *o), cost=5),
+        Job("td3-warehouse", script("td3", "--task", WAREHOUSE), cost=30000),
+        Job("td3-help-warehouse", script("td3_human", "--task", WAREHOUSE), ("td3-warehouse",), 6500),
+        Job("anchors-warehouse", (py, "baselines/anchors.py", "--task", WAREHOUSE, *o), cost=10),
+        Job("station-data", data(STATION_SMALL, "--budget", "sitting"), cost=60),
+        Job("station-val-test", data(STATION_SMALL, "--tier", "D3"), cost=20),
+        Job("station-test", data(STATION_SMALL, "--tier", "D4"), cost=20),
+        Job(
+            "cnn-sitting-station",
+            script("cnn", "--task", STATION_SMALL, "--val", "D3", "--test", "D4", "--seeds", "0-4"),
+            ("station-data", "station-val-test", "station-test"), 7500,
+        ),
+        Job("cobot-data", data(COBOT, "--budget", "sitting"), cost=400),
+        *(
+            Job(f"{algo.replace('_', '-')}-cobot",
+                script("cql_sac", "--algo", algo, "--task", COBOT, "--dataset", "mixed", "--seeds", "0-4"),
+                ("cobot-data",), cost)
+            for algo, cost in (("cql_sac", 21000), ("sac", 18000), ("bc", 3000))
+        ),
+        Job("anchors-cobot", (py, "baselines/anchors.py", "--task", COBOT, *o), cost=60),
+        Job("tqc-her-teleop", script("tqc_her", "--task", TELEOP, "--mode", "reach", "--seeds", "0-4"), cost=1100),
+        compare("compare-letter", "dqfd_letter_assembly", "dqn_letter_assembly", ("dqfd-letter", "dqn-letter")),
+        compare("compare-warehouse", "td3_help_warehouse_collect", "td3_no_help_warehouse_collect", ("td3-help-warehouse",)),
+        compare("compare-cobot", "cql_sac_mixed_cobot_pick_place", "sac_mixed_cobot_pick_place", ("cql-sac-cobot", "sac-cobot")),
+    ]  # fmt: skip
+
+
 def select(jobs: list[Job], only: list[str]) -> list[Job]:
     """The named jobs and every job they need."""
     by_name = {j.name: j for j in jobs}
@@ -169,7 +234,7 @@ def _cores() -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--budget", default="smoke", choices=["smoke", "full"])
+    parser.add_argument("--budget", default="smoke", choices=["smoke", "sitting", "full"])
     parser.add_argument("--jobs", type=int, default=None, help="jobs at a time (default: one per core)")
     parser.add_argument("--out", default=None, help="run folder (default: runs/<budget>)")
     parser.add_argument("--publish", action="store_true", help="also copy results to leaderboards/")

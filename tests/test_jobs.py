@@ -109,7 +109,7 @@ def _run_all():
     return run_all
 
 
-@pytest.mark.parametrize("budget", ["smoke", "full"])
+@pytest.mark.parametrize("budget", ["smoke", "sitting", "full"])
 def test_the_main_job_plan_runs_every_baseline_script_after_its_data(budget):
     run_all = _run_all()
     jobs = run_all.plan(budget, "runs/x", publish=budget == "full")
@@ -135,6 +135,24 @@ def test_the_main_job_plan_runs_every_baseline_script_after_its_data(budget):
     assert all(
         ("--publish" in j.argv) == (budget == "full") for j in jobs if "baselines/anchors.py" in j.argv
     )
+
+
+def test_the_sitting_plan_trains_every_method_on_the_tiers_data_and_compares_the_studies():
+    run_all = _run_all()
+    jobs = run_all.plan("sitting", "runs/x", publish=False)
+    by_name = {j.name: j for j in jobs}
+    trained = [j for j in jobs if any(a.startswith("baselines/") and "anchors" not in a for a in j.argv)]
+    trained = [j for j in trained if "--reference" not in j.argv]
+    assert all(j.argv[j.argv.index("--budget") + 1] == "sitting" for j in trained)
+    assert {"dqfd-letter", "dqn-letter", "td3-warehouse", "td3-help-warehouse", "cnn-sitting-station",
+            "cql-sac-cobot", "sac-cobot", "bc-cobot", "tqc-her-teleop"} <= set(by_name)  # fmt: skip
+    for name in ("station-data", "cobot-data"):  # the sitting's own recordings
+        argv = by_name[name].argv
+        assert argv[argv.index("--budget") + 1] == "sitting"
+    compare = by_name["compare-letter"]
+    assert set(compare.after) == {"dqfd-letter", "dqn-letter"}
+    assert compare.argv[2:4] == ("runs/x/submissions/dqfd_letter_assembly_sitting.json",
+                                 "runs/x/submissions/dqn_letter_assembly_sitting.json")  # fmt: skip
 
 
 def test_only_runs_the_named_jobs_and_what_they_need():
