@@ -42,6 +42,16 @@ class Budget:
 
 
 @dataclass(frozen=True)
+class Comparison:
+    """A study's question as two results files of the task's tables: ``a`` minus ``b``, paired by seed."""
+
+    a: str
+    """The stem of method a's results files, ``<a>_<budget>.json`` (e.g. ``dqfd_letter_assembly``)."""
+    b: str
+    question: str
+
+
+@dataclass(frozen=True)
 class Variant:
     """A kwargs variant registered beside the task's main id."""
 
@@ -96,6 +106,8 @@ class TaskCard:
     """``[protocol.record_kwargs]``: the env keyword arguments an episode record may carry in its
     ``env_kwargs``, each with the values the protocol evaluates (TeleopAssist's ``control``);
     empty for a task whose records carry none."""
+    comparisons: tuple[Comparison, ...] = ()
+    """``[[comparisons]]``: the study comparisons the task's tables give at every tier both files exist."""
     human_minutes: dict[str, dict[str, float]] = field(default_factory=dict)
     """``[protocol.human_minutes.<tier>]``: the minutes of a person's time each reference method's
     training takes at that tier (policy id -> minutes, at the study's pace; 0 where no person takes
@@ -296,6 +308,14 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         eval_humans=_str_list(protocol, "eval_humans", where_p) if "eval_humans" in protocol else None,
         suite_entries=_suite_entries(data.get("suite", {}), f"{path} [suite]"),
         record_kwargs=_record_kwargs(protocol.get("record_kwargs", {}), f"{path} [protocol.record_kwargs]"),
+        comparisons=tuple(
+            Comparison(
+                _get(c, "a", str, f"{path} [[comparisons]] #{i}"),
+                _get(c, "b", str, f"{path} [[comparisons]] #{i}"),
+                _get(c, "question", str, f"{path} [[comparisons]] #{i}"),
+            )
+            for i, c in enumerate(_get(data, "comparisons", list, path) if "comparisons" in data else [])
+        ),
         human_minutes=_human_minutes(
             protocol.get("human_minutes", {}), budgets, f"{path} [protocol.human_minutes]"
         ),

@@ -641,6 +641,7 @@ def _markdown(
     columns: Sequence[Column],
     verified: dict[str, bool] | None = None,
     source: str = "leaderboards/submissions",
+    comparisons: tuple[list[str], list[list[str]]] | None = None,
 ) -> str:
     span = anchors(card, task)
     norm = (
@@ -679,6 +680,8 @@ def _markdown(
             "",
             _with_source(rows, markdown=True, columns=columns, verified=verified),
         ]
+    if comparisons and comparisons[1]:
+        lines += ["", "## Study comparisons", "", COMPARISON_NOTE, "", render_table(*comparisons)]
     lines += [
         "",
         "## By human profile",
@@ -857,7 +860,8 @@ def build_leaderboard(
         if headlines is not None:
             headlines.append(headline(task, card, _ranked(overall)))
         out = out_dir / slug(task)  # a variant id gets its own tables, under its parent's protocol
-        markdown = _markdown(task, card, _ranked(overall), by_human, columns, verified, source)
+        compared = comparison_rows(files, card)
+        markdown = _markdown(task, card, _ranked(overall), by_human, columns, verified, source, compared)
         header, cross = suite.cross_partner(files, card)
         markdown += "\n## Across partners\n\n" + CROSS_NOTE + "\n\n" + render_table(header, cross) + "\n"
         written.append(atomic_write_text(out.with_suffix(".md"), markdown))
@@ -866,6 +870,11 @@ def build_leaderboard(
             *(
                 _html_table(title, rows, columns, verified, out_dir, submissions_dir)
                 for title, _, rows in tier_sections(_ranked(overall))
+            ),
+            *(
+                [Table("Study comparisons", compared[0], compared[1], note=COMPARISON_NOTE)]
+                if compared[1]
+                else []
             ),
             Table(
                 "Across partners",
@@ -985,9 +994,13 @@ def compare_files(a_path: str | Path, b_path: str | Path) -> dict[str, Any]:
     :func:`~hrc_bench.scoring.paired_difference`). With a task card that varies a condition, each
     condition is compared as well, under ``"conditions"``.
     """
+    return compare_results(load_results(a_path), load_results(b_path))
+
+
+def compare_results(a: Results, b: Results) -> dict[str, Any]:
+    """:func:`compare_files` of two results already read."""
     from hrc_bench.scoring import paired_difference, probability_of_improvement
 
-    a, b = load_results(a_path), load_results(b_path)
     if a.task != b.task:
         raise ResultsError(
             f"{b.path}: task {b.task}, but {a.path} is for {a.task}; compare results of one task"
@@ -1035,6 +1048,54 @@ def compare_files(a_path: str | Path, b_path: str | Path) -> dict[str, Any]:
 
         report["conditions"] = {c: difference(of(c)) for c in card.conditions or ()}
     return report
+
+
+def comparison_rows(files: Sequence[Results], card: TaskCard) -> tuple[list[str], list[list[str]]]:
+    """The task card's study comparisons (``[[comparisons]]``) at each tier where both results files exist.
+
+    One row per (comparison, tier), tiers in table order: a minus b in the primary metric, paired by
+    train seed, with its 95% bootstrap CI; P(a > b); and whether the CI separates them. A pair that
+    cannot be compared (other train seeds) says why in its row.
+    """
+    by_name = {r.path.name: r for r in files}
+    header = ["question", "budget", "a", "b", f"a - b {card.primary_metric} [95% CI]", "P(a > b)", "seeds",
+              "separated"]  # fmt: skip
+    rows = []
+    for c in card.comparisons:
+        for tier in sorted(TABLE_ORDER, key=TABLE_ORDER.__getitem__):
+            a, b = by_name.get(f"{c.a}_{tier}.json"), by_name.get(f"{c.b}_{tier}.json")
+            if a is None or b is None:
+                continue
+            try:
+                d = compare_results(a, b)
+            except ResultsError as e:
+                rows.append(
+                    [
+                        c.question,
+                        tier,
+                        a.meta["method"],
+                        b.meta["method"],
+                        f"not comparable: {e}",
+                        "-",
+                        "-",
+                        "-",
+                    ]
+                )
+                continue
+            lo, hi = d["ci"]
+            separated = "yes, a" if lo > 0 else "yes, b" if hi < 0 else "no"
+            rows.append([c.question, tier, a.meta["method"], b.meta["method"],
+                         f"{d['mean']:+.2f} [{lo:+.2f}, {hi:+.2f}]", f"{d['probability_of_improvement']:.2f}",
+                         str(len(d["train_seeds"])), separated])  # fmt: skip
+    return header, rows
+
+
+COMPARISON_NOTE = (
+    "The study's questions (the task card's `[[comparisons]]`), at each budget both methods have a row: "
+    "the primary metric of a minus b, each train seed's mean paired with the same seed's, with its 95% "
+    f"paired-bootstrap CI ({N_RESAMPLES} resamples) and the probability of improvement P(a > b); "
+    "separated where the CI excludes 0 (`hrc-bench compare A B` gives the same, per condition too)."
+)
 
 
 def format_comparison(report: dict[str, Any]) -> str:
