@@ -150,12 +150,77 @@ def _train_env(env_id: str, hp: dict[str, Any]) -> gym.Env:
     )
 
 
-def make_model(hp: dict[str, Any], env: gym.Env, steps: int, seed: int) -> Any:
-    """TQC with a HER replay buffer; the buffer holds the whole budget (it is never overwritten)."""
+DEMO_SALT = 77_000
+"""Salt of the demonstrations' reset seeds, ``SeedSequence([seed, DEMO_SALT, i])``: not an eval seed's."""
+
+
+def model_class(hp: dict[str, Any]) -> Any:
+    """TQC, or :class:`~hrc_bench.algos.tqc_demo.DemoTQC` where the hyperparameters give demonstrations."""
+    if hp.get("demonstrations", 0):
+        from hrc_bench.algos.tqc_demo import DemoTQC
+
+        return DemoTQC
     from sb3_contrib import TQC
+
+    return TQC
+
+
+def demonstrations(env_id: str, hp: dict[str, Any], n: int, seed: int) -> list[Any]:
+    """``n`` successful episodes of the scripted guidance (control="agent", the training env's reward).
+
+    Episode ``i`` is reset from ``SeedSequence([seed, DEMO_SALT, j])``, ``j`` counting the episodes
+    drawn; a failed one is drawn again, up to ``3 n`` draws (a one-line error if fewer succeed).
+    """
+    from hrc_bench.algos.tqc_demo import DemoEpisode
+    from hrc_bench.policies import ScriptedTeleopGuidance
+
+    env, guide = _train_env(env_id, hp), ScriptedTeleopGuidance()
+    out: list[DemoEpisode] = []
+    for j in range(3 * n):
+        if len(out) == n:
+            break
+        obs, _ = env.reset(seed=int(np.random.SeedSequence([seed, DEMO_SALT, j]).generate_state(1)[0]))
+        rows: list[tuple[Any, ...]] = []
+        done, info = False, dict[str, Any]()
+        while not done:
+            action = guide(obs)
+            nxt, reward, terminated, truncated, info = env.step(action)
+            rows.append((obs, nxt, action, reward, terminated, truncated))
+            obs, done = nxt, terminated or truncated
+        if info.get("is_success"):
+
+            def stack(i: int, rows: list[tuple[Any, ...]] = rows) -> dict[str, np.ndarray]:
+                return {k: np.stack([r[i][k] for r in rows]) for k in rows[0][i]}
+
+            out.append(
+                DemoEpisode(
+                    stack(0),
+                    stack(1),
+                    np.stack([r[2] for r in rows]),
+                    np.array([r[3] for r in rows], dtype=np.float32),
+                    np.array([r[4] for r in rows]),
+                    np.array([r[5] for r in rows]),
+                )
+            )
+    env.close()
+    if len(out) < n:
+        raise RuntimeError(
+            f"the scripted guidance succeeded in {len(out)} of {3 * n} episodes on {env_id}; {n} needed"
+        )
+    return out
+
+
+def make_model(hp: dict[str, Any], env: gym.Env, steps: int, seed: int) -> Any:
+    """TQC (or DemoTQC) with a HER replay buffer; the buffer holds the whole budget and the demonstrations."""
     from stable_baselines3 import HerReplayBuffer
 
-    return TQC(
+    cls = model_class(hp)
+    extra: dict[str, Any] = {}
+    demo_steps = 0
+    if hp.get("demonstrations", 0):
+        extra = {k: hp[k] for k in ("demo_weight", "demo_batch_size", "q_filter")}
+        demo_steps = int(hp["demonstrations"]) * int(getattr(env.spec, "max_episode_steps", None) or 1000)
+    return cls(
         "MultiInputPolicy",
         env,
         replay_buffer_class=HerReplayBuffer,
@@ -163,7 +228,7 @@ def make_model(hp: dict[str, Any], env: gym.Env, steps: int, seed: int) -> Any:
             "goal_selection_strategy": hp["goal_selection_strategy"],
             "n_sampled_goal": hp["n_sampled_goal"],
         },
-        buffer_size=min(int(hp["buffer_size"]), steps),
+        buffer_size=min(int(hp["buffer_size"]), steps + demo_steps),
         learning_rate=hp["learning_rate"],
         learning_starts=hp["learning_starts"],
         batch_size=hp["batch_size"],
@@ -181,6 +246,7 @@ def make_model(hp: dict[str, Any], env: gym.Env, steps: int, seed: int) -> Any:
         seed=seed,
         device="cpu",
         verbose=0,
+        **extra,
     )
 
 
@@ -236,12 +302,12 @@ def train(
     ``callback``: an extra SB3 callback (tests stop a run with it, as a kill would).
     """
     import torch
-    from sb3_contrib import TQC
     from stable_baselines3.common.logger import Logger
     from tqdm.auto import tqdm
 
     torch.set_num_threads(1)  # small networks: one thread is fastest, and runs can go side by side
     hp = load_hyperparams(ALGO, env_id)
+    TQC = model_class(hp)
     steps, every = values["steps"], values["checkpoint_steps"]
     atomic_write_json(
         run_dir / "config.json",
@@ -281,6 +347,11 @@ def train(
     else:
         model = make_model(hp, env, steps, run_seed(seed))
         state = {"steps": 0, "wall_time_s": 0.0, "resumed_at": [], "resumed_from": [], "curve": []}
+        if hp.get("demonstrations", 0):  # the scripted guidance's episodes, in the buffer before any step
+            start = time.perf_counter()
+            demos = demonstrations(env_id, hp, int(hp["demonstrations"]), seed)
+            state["demonstration_transitions"] = model.add_demonstrations(demos)
+            state["wall_time_s"] += time.perf_counter() - start  # recording them is training time
     model.set_logger(Logger(folder=None, output_formats=[capture]))
     bar = tqdm(
         total=steps,
@@ -310,10 +381,10 @@ def train(
 def load_model(env_id: str, path: str | Path, policy: bool = True) -> Any:
     """A trained TQC + HER model (SB3 needs an env to rebuild the HER buffer); ``policy``: as ``obs -> action``."""
     import torch
-    from sb3_contrib import TQC
 
     torch.set_num_threads(1)
-    model = TQC.load(path, env=gym.make(env_id, control="agent"), device="cpu")
+    cls = model_class(load_hyperparams(ALGO, env_id))
+    model = cls.load(path, env=gym.make(env_id, control="agent"), device="cpu")
     return sb3_policy(model) if policy else model
 
 

@@ -142,3 +142,19 @@ def test_save_and_load_keep_the_demonstrations(tmp_path: Path) -> None:
 def test_bad_settings_are_refused(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         _model(_env(), **kwargs)
+
+
+def test_the_guidances_demonstrations_are_successful_and_reproducible() -> None:
+    from hrc_bench.runs import load_hyperparams
+    from hrc_bench.teleop_runs import demonstrations
+
+    task = "HRC/TeleopAssistPickPlace-v0"
+    hp = load_hyperparams("tqc_her", task)
+    a, b = demonstrations(task, hp, 2, seed=0), demonstrations(task, hp, 2, seed=0)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x.actions, y.actions)
+        assert x.truncations[-1] or x.terminations[-1]
+        assert x.rewards[-1] == 0.0  # sparse: 0 once the cube is at the target, -1 before
+        assert np.all(np.abs(x.actions) <= 1.0)
+    other = demonstrations(task, hp, 1, seed=1)[0]
+    assert not np.array_equal(other.observations["desired_goal"][0], a[0].observations["desired_goal"][0])
