@@ -6,9 +6,15 @@ import json
 
 import pytest
 
+from hrc_bench.cards import load_card
 from hrc_bench.cli import UsageError, main, parse_seeds
 
 TASK = "HRC/LetterAssembly-v0"
+
+
+# the protocol's episodes of one LetterAssembly policy: eval seeds x test humans x products x episodes
+_card = load_card("HRC/LetterAssembly-v0")
+LETTER_EPISODES = len(_card.eval_seeds) * len(_card.test_humans) * 3 * _card.episodes_per_product
 
 
 def run(capsys, *argv):
@@ -66,7 +72,7 @@ def test_evaluate_score_and_leaderboard(tmp_path, capsys):
         )
         assert code == 0, err
     data = json.loads((subs / "expert.json").read_text())
-    assert data["schema"] == "hrc-bench/results/1" and len(data["records"]) == 135
+    assert data["schema"] == "hrc-bench/results/1" and len(data["records"]) == LETTER_EPISODES
     code, out, err = run(capsys, "score", str(subs / "expert.json"), str(subs / "random.json"), "--by-human")
     assert code == 0 and "builtin:expert" in out and "mistake-0.2" in out, err
     code, out, err = run(
@@ -94,7 +100,7 @@ def test_evaluate_importable_callable(tmp_path, capsys, monkeypatch):
     )
     assert code == 0, err
     data = json.loads((tmp_path / "r.json").read_text())
-    assert data["meta"]["method"] == "mine" and len(data["records"]) == 135
+    assert data["meta"]["method"] == "mine" and len(data["records"]) == LETTER_EPISODES
 
 
 @pytest.mark.parametrize(
