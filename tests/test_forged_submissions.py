@@ -16,11 +16,16 @@ from typing import Any
 
 import pytest
 
+from hrc_bench.cards import load_card
 from hrc_bench.cli import main
 from hrc_bench.io import atomic_write_json
 from hrc_bench.leaderboard import MAX_NAME, ResultsError, SubmissionsError, build_leaderboard
 from hrc_bench.submissions import validate
 from hrc_bench.verify import verify_results, write_stamp
+
+# the protocol's episodes of one LetterAssembly policy: eval seeds x test humans x products x episodes
+_LETTER = load_card("HRC/LetterAssembly-v0")
+LETTER_EPISODES = len(_LETTER.eval_seeds) * len(_LETTER.test_humans) * 3 * _LETTER.episodes_per_product
 
 PUBLISHED = Path(__file__).resolve().parent.parent / "leaderboards" / "submissions"
 RANDOM = PUBLISHED / "random_letter_assembly.json"
@@ -101,7 +106,7 @@ def long_policy_id(data: dict[str, Any]) -> None:
 # (edit, what the one-line refusal says, whether it names a record)
 LETTER_CASES: dict[str, tuple[Callable[[dict[str, Any]], None], str, bool]] = {
     "forged short episodes": (forged_short_episodes, r"env_kwargs has 'max_episode_steps'; the protocol allows none", True),
-    "a missing episode": (drop_one_episode, r"lacks 1 of the protocol's 135 episodes", False),
+    "a missing episode": (drop_one_episode, rf"lacks 1 of the protocol's {LETTER_EPISODES} episodes", False),
     "an extra episode": (add_one_episode, r"twice or outside the protocol", False),
     "other package versions": (other_gymnasium, r"made with gymnasium 0\.29\.1", False),
     "env_kwargs human": (kwarg_human, r"env_kwargs has 'human'", True),
@@ -177,7 +182,7 @@ def test_verify_names_the_file_and_record_and_checks_the_other_files(tmp_path: P
     captured = capsys.readouterr()
     lines = captured.out.strip().splitlines()
     assert lines[0].startswith("FAILED: ") and "bad_letter_assembly.json: records[3]" in lines[0]
-    assert lines[1].startswith("random_letter_assembly.json: verified: 135 episodes")
+    assert lines[1].startswith(f"random_letter_assembly.json: verified: {LETTER_EPISODES} episodes")
     assert "1 of 2 files failed verification" in captured.err and "Traceback" not in captured.err
 
 

@@ -23,6 +23,10 @@ from hrc_bench.protocol import evaluate, results_file
 from hrc_bench.submissions import safe_name, submit, validate
 from hrc_bench.verify import is_verified, spot_check, verify_results, write_stamp
 
+# the protocol's episodes of one LetterAssembly policy: eval seeds x test humans x products x episodes
+_LETTER = load_card("HRC/LetterAssembly-v0")
+LETTER_EPISODES = len(_LETTER.eval_seeds) * len(_LETTER.test_humans) * 3 * _LETTER.episodes_per_product
+
 TASK = "HRC/LetterAssembly-v0"
 HOSTILE = "<script>alert(1)</script><img src=x onerror=alert(2)>[x](javascript:y)|=c"
 
@@ -58,7 +62,7 @@ def test_evaluate_submit_validate_verify_and_see_the_row(tmp_path, evaluated, ca
     assert path.name == "my_method_letter_assembly_none.json"
     assert main(["validate", str(path)]) == 0
     assert main(["verify", str(path), "--stamp"]) == 0
-    assert "verified: 135 episodes" in capsys.readouterr().out
+    assert f"verified: {LETTER_EPISODES} episodes" in capsys.readouterr().out
     assert is_verified(path)
     build_leaderboard(subs, tmp_path / "leaderboards")
     table = (tmp_path / "leaderboards" / "letter_assembly.md").read_text()
@@ -185,7 +189,7 @@ def _all_records(key: str, value: Any) -> Any:
         (_all_records("protocol_revision", 0), "protocol revision 0"),
         (lambda d: d["records"][0].update(eval_seed=7), "eval_seed 7"),
         (lambda d: d["records"][0].update(human="oracle"), "human 'oracle'"),
-        (lambda d: d["records"].pop(), "lacks 1 of the protocol's 135 episodes"),
+        (lambda d: d["records"].pop(), f"lacks 1 of the protocol's {LETTER_EPISODES} episodes"),
         (lambda d: d["records"].append(copy.deepcopy(d["records"][0])), "repeats records"),
         (lambda d: d["records"][1].update(episode=0), "repeats records"),
         (lambda d: d["meta"]["packages"].update({"hrc-bench": "9.0.0"}), "made with hrc-bench 9.0.0"),
