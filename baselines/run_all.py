@@ -51,10 +51,12 @@ def plan(budget: str, out: str, publish: bool) -> list[Job]:
         letter_seeds, seeds = "0-2", "0"
         # measured by `make smoke` on 2 idle cores, two jobs side by side (2026-12-21)
         cost = {"dqfd": 100, "dqn": 60, "td3": 65, "td3_help": 60, "cnn": 120, "cql": 60, "tqc": 20}
+        cost["tqc_pick"] = 95  # measured alone on one core (2026-12-22)
     else:
         letter_seeds, seeds = "0-4", "0-4"
         cost = {"dqfd": 3000, "dqn": 2000, "td3": 30000, "td3_help": 8000, "cnn": 4000, "cql": 8000}
         cost["tqc"] = 2000
+        cost["tqc_pick"] = 5 * 5400  # 25,000 DemoTQC steps at ~5.4 steps/s, and evaluation, per seed
     b = ("--budget", budget)
     jobs = [
         Job("letter-data", (cli, "datasets", "build", "--task", LETTER), cost=20),
@@ -129,11 +131,18 @@ def plan(budget: str, out: str, publish: bool) -> list[Job]:
             cost=cost["tqc"],
         )
     )
+    # pick-and-place: DemoTQC, and the operator references (human_human, human, random agent)
+    jobs.append(
+        Job(
+            "tqc-her-pick-teleop",
+            script("tqc_her", "--task", TELEOP, "--mode", "pick_and_place", "--seeds", seeds, *b),
+            cost=cost["tqc_pick"],
+        )
+    )
     # Every task's table holds its reference policies (random and scripted), smoke included.
     jobs.append(Job("anchors-cobot", script("anchors", "--task", COBOT), cost=60))
     if budget == "full":
         jobs += [
-            Job("references-teleop", script("tqc_her", "--task", TELEOP, "--mode", "pick_and_place", "--references-only", *b), cost=300),
             Job("plot-letter", (py, "baselines/plot_letter_assembly.py", "--runs", out, "--out", "docs/letter_assembly_training.png"), ("dqfd-letter", "dqn-letter"), 5),
             Job("plot-warehouse", (py, "baselines/plot_warehouse_collect.py", "--runs", out, "--out", "docs/warehouse_collect_training.png"), ("td3-help-warehouse",), 5),
             Job(
@@ -203,6 +212,7 @@ def sitting_plan(out: str, publish: bool) -> list[Job]:
         ),
         Job("anchors-cobot", (py, "baselines/anchors.py", "--task", COBOT, *o), cost=60),
         Job("tqc-her-teleop", script("tqc_her", "--task", TELEOP, "--mode", "reach", "--seeds", "0-4"), cost=1100),
+        Job("tqc-her-pick-teleop", script("tqc_her", "--task", TELEOP, "--mode", "pick_and_place", "--seeds", "0-4"), cost=5 * 4000),
         compare("compare-letter", "dqfd_letter_assembly", "dqn_letter_assembly", ("dqfd-letter", "dqn-letter")),
         compare("compare-warehouse", "td3_help_warehouse_collect", "td3_no_help_warehouse_collect", ("td3-help-warehouse",)),
         compare("compare-cobot", "cql_sac_mixed_cobot_pick_place", "sac_mixed_cobot_pick_place", ("cql-sac-cobot", "sac-cobot")),

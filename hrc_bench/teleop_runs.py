@@ -122,13 +122,19 @@ def env_id_for(task: str, teleop_task: str | None) -> tuple[TaskCard, str, str]:
 def resolve_budget(
     card: TaskCard, budget: str, teleop_task: str, override: dict[str, int] | None = None
 ) -> dict[str, int]:
-    """``steps``, ``checkpoint_steps`` and ``episodes_per_condition`` of one tier for one teleop task."""
+    """``steps``, ``checkpoint_steps`` and ``episodes_per_condition`` of one tier for one teleop task.
+
+    A tier may also cap the demonstrations DemoTQC records (``<task>_demonstrations``: smoke's few
+    check the pipeline without a hundred scripted episodes); ``demonstrations`` in the values.
+    """
     tier = card.budget(budget)
     values = {
         "steps": tier[f"{teleop_task}_steps"],
         "checkpoint_steps": tier["checkpoint_steps"],
         "episodes_per_condition": tier.values.get("episodes_per_condition", card.episodes_per_product),
     }
+    if f"{teleop_task}_demonstrations" in tier.values:
+        values["demonstrations"] = tier.values[f"{teleop_task}_demonstrations"]
     values.update(override or {})
     if values["steps"] < 1 or values["checkpoint_steps"] < 1 or values["episodes_per_condition"] < 1:
         raise ValueError(f"budget {budget!r} of {card.id}: every value must be >= 1, got {values}")
@@ -210,16 +216,30 @@ def demonstrations(env_id: str, hp: dict[str, Any], n: int, seed: int) -> list[A
     return out
 
 
-def make_model(hp: dict[str, Any], env: gym.Env, steps: int, seed: int) -> Any:
-    """TQC (or DemoTQC) with a HER replay buffer; the buffer holds the whole budget and the demonstrations."""
+def demonstration_count(hp: dict[str, Any], values: dict[str, int]) -> int:
+    """Episodes DemoTQC records: the hyperparameters', capped by the budget's (0: plain TQC)."""
+    n = int(hp.get("demonstrations", 0))
+    return min(n, int(values["demonstrations"])) if n and "demonstrations" in values else n
+
+
+def buffer_size(hp: dict[str, Any], env: gym.Env, steps: int, demos: int) -> int:
+    """The HER buffer's size: the whole budget and the demonstrations (capped by the hyperparameters')."""
+    demo_steps = demos * int(getattr(env.spec, "max_episode_steps", None) or 1000)
+    return min(int(hp["buffer_size"]), steps + demo_steps)
+
+
+def make_model(hp: dict[str, Any], env: gym.Env, steps: int, seed: int, demos: int | None = None) -> Any:
+    """TQC (or DemoTQC) with a HER replay buffer; the buffer holds the whole budget and the demonstrations.
+
+    ``demos``: the demonstration episodes it will hold (default the hyperparameters').
+    """
     from stable_baselines3 import HerReplayBuffer
 
     cls = model_class(hp)
     extra: dict[str, Any] = {}
-    demo_steps = 0
+    demos = int(hp.get("demonstrations", 0)) if demos is None else demos
     if hp.get("demonstrations", 0):
         extra = {k: hp[k] for k in ("demo_weight", "demo_batch_size", "q_filter")}
-        demo_steps = int(hp["demonstrations"]) * int(getattr(env.spec, "max_episode_steps", None) or 1000)
     return cls(
         "MultiInputPolicy",
         env,
@@ -228,7 +248,7 @@ def make_model(hp: dict[str, Any], env: gym.Env, steps: int, seed: int) -> Any:
             "goal_selection_strategy": hp["goal_selection_strategy"],
             "n_sampled_goal": hp["n_sampled_goal"],
         },
-        buffer_size=min(int(hp["buffer_size"]), steps + demo_steps),
+        buffer_size=buffer_size(hp, env, steps, demos),
         learning_rate=hp["learning_rate"],
         learning_starts=hp["learning_starts"],
         batch_size=hp["batch_size"],
@@ -309,6 +329,8 @@ def train(
     hp = load_hyperparams(ALGO, env_id)
     TQC = model_class(hp)
     steps, every = values["steps"], values["checkpoint_steps"]
+    demos = demonstration_count(hp, values)
+    env = _train_env(env_id, hp)
     atomic_write_json(
         run_dir / "config.json",
         {
@@ -317,12 +339,12 @@ def train(
             "seed": seed,
             "budget_values": values,
             "hyperparameters": hp,
-            "buffer_size": min(int(hp["buffer_size"]), steps),
+            "buffer_size": buffer_size(hp, env, steps, demos),
+            "demonstrations": demos,
             "command": " ".join([Path(sys.executable).name, *sys.argv]),
             "commit": _git_commit(),
         },
     )
-    env = _train_env(env_id, hp)
     ckpt = run_dir / "checkpoint"
     capture = _capture()
     if (ckpt / "progress.json").exists():
@@ -345,12 +367,12 @@ def train(
         )
         state.setdefault("resumed_from", []).append(point)  # older checkpoints lack the list
     else:
-        model = make_model(hp, env, steps, run_seed(seed))
+        model = make_model(hp, env, steps, run_seed(seed), demos)
         state = {"steps": 0, "wall_time_s": 0.0, "resumed_at": [], "resumed_from": [], "curve": []}
-        if hp.get("demonstrations", 0):  # the scripted guidance's episodes, in the buffer before any step
+        if demos:  # the scripted guidance's episodes, in the buffer before any step
             start = time.perf_counter()
-            demos = demonstrations(env_id, hp, int(hp["demonstrations"]), seed)
-            state["demonstration_transitions"] = model.add_demonstrations(demos)
+            episodes = demonstrations(env_id, hp, demos, seed)
+            state["demonstration_transitions"] = model.add_demonstrations(episodes)
             state["wall_time_s"] += time.perf_counter() - start  # recording them is training time
     model.set_logger(Logger(folder=None, output_formats=[capture]))
     bar = tqdm(
