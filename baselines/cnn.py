@@ -1,7 +1,7 @@
 """Train the study's CNN on auto-labelled StationAssist demonstrations and run it as the controller.
 
     python baselines/cnn.py --task HRC/StationAssistSmall-v0 --train D1 [D2] --val D3 --test D4 \\
-        [--budget smoke|full] [--seeds 0-2] [--out DIR] [--publish]
+        [--budget smoke|full] [--seeds 0-2] [--out DIR] [--publish] [--train-only]
     python baselines/cnn.py --task HRC/StationAssistSmall-v0 --budget sitting [--seeds 0-4] [--out DIR]
     python baselines/cnn.py --task HRC/StationAssistSmall-v0 --reference hold random oracle [--out DIR] [--publish]
 
@@ -9,8 +9,8 @@ Reports validation and test accuracy like the study's Table II (against Algorith
 and against the simulator's ground truth), then evaluates the trained CNN in closed loop at
 10 Hz under the task card's protocol (held-out assemblers: success, waiting time, safety
 violations). One run folder per seed, DIR/cnn/<task>/<d1|d1d2...>/<budget>/seed<k>/ (config,
-exact command, commit, per-epoch checkpoint, model, evaluation); a killed run started again
-with the same command resumes from its checkpoint and says so on stderr
+exact command, commit, the host it ran on, per-epoch checkpoint, model, evaluation); a killed
+run started again with the same command resumes from its checkpoint and says so on stderr
 (``cnn d1 seed 0: resumed from .../seed0/checkpoint.pt at epoch 40 of 100``; the resume points
 are kept beside it in ``resumed_from.json`` until the seed is done), and a finished seed is reused
 (``cnn d1 seed 0: finished earlier, reusing its results``). Results file:
@@ -19,8 +19,9 @@ summed over the seeds and every attempt (``training.train_wall_time_s`` per seed
 evaluation not included), and ``training.time`` adds the wall time of the command that wrote it,
 this attempt's training and the resume points (:mod:`hrc_bench.run_log`). ``--reference`` evaluates
 the reference policies instead (always hold, uniform random, the oracle that knows the person's
-plan; their ``meta.wall_time_s`` is the evaluation's). The demonstrations must be built first:
-``hrc-bench datasets build --task TASK``.
+plan; their ``meta.wall_time_s`` is the evaluation's). ``--train-only`` writes the seeds' run
+folders only, no results file; the same command without it, with every seed, reuses them and
+writes it. The demonstrations must be built first: ``hrc-bench datasets build --task TASK``.
 
 At ``--budget sitting`` the CNN trains on the sitting demonstration instead (what one person records
 in about 30 minutes, :data:`hrc_bench.station_datasets.SITTING`; its first vehicles are D1's), with
@@ -44,8 +45,7 @@ from typing import Any
 import numpy as np
 
 from hrc_bench import run_log
-from hrc_bench.cards import BUDGET_TIERS
-from hrc_bench.cli import EXIT_USAGE, UsageError, parse_seeds
+from hrc_bench.cli import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
 
 REFERENCES = {
     "hold": "Always hold (the robot never moves)",
@@ -117,6 +117,7 @@ def train_seed(
             "hyperparameters": hp,
             "command": " ".join([Path(sys.executable).name, *sys.argv]),
             "commit": _git_commit(),
+            "node": run_log.node(),
         },
     )
     images = np.concatenate([demos[n].images for n in split["train"]])
@@ -281,7 +282,8 @@ def trained_with(demos: dict[str, Any], train: list[str]) -> str:
     return "demonstrations " + ", ".join(f"{n} ({demos[n].meta['demonstrator']})" for n in train)
 
 
-def run_cnn(args: argparse.Namespace) -> Path:
+def run_cnn(args: argparse.Namespace, write_results: bool = True) -> Path | None:
+    """Train and evaluate every seed; write and return the results file (``write_results=False``: ``None``)."""
     from tqdm.auto import tqdm
 
     from hrc_bench import station_datasets
@@ -332,6 +334,9 @@ def run_cnn(args: argparse.Namespace) -> Path:
         )
         s = per_seed[seed]
         times[seed] = run_log.seed_time(s["train_wall_time_s"], s.get("resumed_from", []), reused)
+    if not write_results:
+        run_log.trained_only(f"cnn {tag}", seeds, base)
+        return None
     elapsed = time.perf_counter() - start
     records = [r for s in seeds for r in per_seed[s]["records"]]
     acc = {str(s): per_seed[s]["accuracy"] for s in seeds}
@@ -447,11 +452,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--val", default="D3", help="validation demonstration")
     parser.add_argument("--test", default="D4", help="test demonstration")
-    parser.add_argument(
-        "--budget", default="smoke", choices=BUDGET_TIERS, help="budget tier of the task card"
-    )
     parser.add_argument("--seeds", default=None, help="train seeds, e.g. 0-2 (default: the card's)")
-    parser.add_argument("--out", default="runs", help="output folder")
     parser.add_argument(
         "--reference",
         nargs="+",
@@ -460,15 +461,12 @@ def main(argv: list[str] | None = None) -> int:
         help="evaluate reference policies: hold random oracle",
     )
     parser.add_argument(
-        "--publish", action="store_true", help="also copy the results to leaderboards/submissions"
-    )
-    parser.add_argument(
         "--threads",
         type=int,
         default=None,
         help="torch CPU threads (default: the hyperparameters' 1, bit-identical run to run on one machine)",
     )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_run_arguments(parser)
     args = parser.parse_args(argv)
 
     from hrc_bench.cards import CardError
@@ -479,7 +477,16 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError(
                 f"the CNN baseline is for HRC/StationAssist-v0 and its variants, got {args.task!r}"
             )
-        paths = run_references(args) if args.reference else [run_cnn(args)]
+        if args.reference and args.train_only:
+            raise UsageError(
+                "--reference trains nothing and writes the references' results files; --train-only "
+                "trains and writes none: pass one of them"
+            )
+        if args.reference:
+            paths = run_references(args)
+        else:
+            path = run_cnn(args, write_results=not args.train_only)
+            paths = [] if path is None else [path]
     except (UsageError, CardError, DatasetMissingError, ValueError) as e:
         print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
         return EXIT_USAGE

@@ -1,7 +1,7 @@
 """Train the pick and place sub-policies offline (CQL-SAC, SAC offline or BC), chain them, evaluate.
 
     python baselines/cql_sac.py --task HRC/CobotPickPlace-v0 --dataset mixed --seeds 0-4 \\
-        [--budget smoke|sitting|full] [--algo cql_sac|sac|bc] [--out DIR] [--publish]
+        [--budget smoke|sitting|full] [--algo cql_sac|sac|bc] [--out DIR] [--publish] [--train-only]
 
 The study's method: each sub-task (pick, place) is learned from its own offline dataset
 (``hrc-bench datasets build --task HRC/CobotPickPlace-v0`` builds them) for the budget's
@@ -33,7 +33,8 @@ chained policy is the policy of every phase: pick, place and pick_and_place, the
 conditions, evaluated with the held-out test people.
 
 Run folders: DIR/<algo>/cobot_pick_place/<dataset>/<budget>/seed<k>/ with ``config.json``
-(resolved hyperparameters, budget, datasets and their cards, the exact command, the commit),
+(resolved hyperparameters, budget, datasets and their cards, the exact command, the commit, where
+it ran: ``node``, :func:`hrc_bench.run_log.node`),
 per sub-task ``<phase>/checkpoint/`` (SB3 ``save`` of the model, or BC's weights, and
 ``progress.json`` with the gradient steps done and the curve, after every epoch),
 ``<phase>/curve.csv``, then ``<phase>/model.zip`` (BC: ``model.pt``) and ``<phase>/done.json``
@@ -51,7 +52,8 @@ Results file: DIR/submissions/<algo>_<dataset>_cobot_pick_place_<budget>.json. I
 both sub-tasks and every attempt, the final evaluation not included; ``training.elapsed_s`` is
 the wall time of the command that wrote the file (this attempt); ``training.time`` says both per
 seed, with this attempt's training and the resume points (:mod:`hrc_bench.run_log`; each point
-names its ``phase``).
+names its ``phase``). ``--train-only`` writes the seeds' run folders only, no results file; the
+same command without it, with every seed, reuses them and writes it.
 """
 
 from __future__ import annotations
@@ -353,6 +355,7 @@ def run_seed(
         "datasets": {phase: {"id": d.id, "card": cobot_datasets.card_of(d)} for phase, d in datasets.items()},
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "commit": _git_commit(),
+        "node": run_log.node(),
     }
     atomic_write_json(run_dir / "config.json", config)
     policies: dict[str, Policy] = {}
@@ -390,8 +393,12 @@ def run(
     out: Path,
     progress: bool = True,
     publish: bool = False,
-) -> Path:
-    """Train and evaluate ``algo`` on every seed; write and return the results file."""
+    write_results: bool = True,
+) -> Path | None:
+    """Train and evaluate ``algo`` on every seed; write and return the results file.
+
+    ``write_results=False`` (``--train-only``): the seeds' run folders only, no results file; ``None``.
+    """
     import torch
     from tqdm.auto import tqdm
 
@@ -416,6 +423,9 @@ def run(
         times[seed] = run_log.seed_time(
             s["train_wall_time_s"], s.get("resumed_from", []), reused, s.get("train_time_this_attempt_s")
         )
+    if not write_results:
+        run_log.trained_only(algo, seeds, base)
+        return None
     elapsed = time.perf_counter() - start  # this command's wall time (kept as training.elapsed_s)
     records = [r for s in seeds for r in per_seed[s]["records"]]
     training = {
@@ -491,11 +501,13 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.out),
             not args.no_progress,
             args.publish,
+            write_results=not args.train_only,
         )
     except (UsageError, CardError, DatasetMissingError, ValueError) as e:
         print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
         return EXIT_USAGE
-    print(f"wrote {path}")
+    if path is not None:
+        print(f"wrote {path}")
     return 0
 
 

@@ -1,10 +1,13 @@
 """Train and evaluate DQfD (or, with --algo dqn, the study's DQN comparison) under a task's protocol.
 
     python baselines/dqfd.py --task HRC/LetterAssembly-v0 --seeds 0-4 [--budget smoke|full] [--out DIR]
+        [--train-only]
 
-Writes one run folder per seed (config, exact command, commit, checkpoints, model, training
-curve, evaluation records) and a results file DIR/submissions/<algo>_<task>_<budget>.json.
-A killed run, started again with the same command, resumes from its last checkpoint.
+Writes one run folder per seed (config, exact command, commit, the host it ran on, checkpoints,
+model, training curve, evaluation records) and a results file
+DIR/submissions/<algo>_<task>_<budget>.json. A killed run, started again with the same command,
+resumes from its last checkpoint. With --train-only it writes the run folders only; the same
+command without it, with every seed, reuses them and writes the results file.
 """
 
 from __future__ import annotations
@@ -40,11 +43,13 @@ def main(argv: list[str] | None = None) -> int:
             human=args.human,
             progress=not args.no_progress,
             publish=args.publish,
+            write_results=not args.train_only,
         )
     except (UsageError, CardError, DatasetMissingError, ValueError) as e:
         print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
         return EXIT_USAGE
-    print(f"wrote {path}")
+    if path is not None:
+        print(f"wrote {path}")
     return 0
 
 

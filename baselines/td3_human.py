@@ -1,7 +1,7 @@
 """TD3 with and without a human helper on the imperfect runs of Setup I (the Hu-bot study's Setup II).
 
     python baselines/td3_human.py --task HRC/WarehouseCollect-v0 [--seeds 0-9] [--budget smoke|full]
-        [--helpers casual,hesitant] [--out DIR]
+        [--helpers casual,hesitant] [--out DIR] [--train-only]
 
 Every run that Setup I (baselines/td3.py, same --out and --budget) left imperfect continues
 from its best stage twice, for the budget's help stages: Setup II-a with a joystick helper in
@@ -9,7 +9,9 @@ the loop (HumanTD3: the helper's actions in a 200-step buffer, human reward 0.1,
 noise), run k helped by the card's held-out test helper number k mod 3 (or of --helpers); and
 Setup II-b, plain TD3 for the same budget, the control. Writes DIR/submissions/td3_help_*.json and
 td3_no_help_*.json, and prints the paired difference (with minus without help) with its
-bootstrap CI. Resumable like td3.py.
+bootstrap CI. Resumable like td3.py. With --train-only it writes the run folders only (no
+results files, no paired difference), and needs only Setup I's runs of --seeds; the same command
+without it, with every run, reuses them and writes the results files.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             not args.no_progress,
             args.publish,
             all_runs=args.all_runs,
+            write_results=not args.train_only,
         )
     except NothingToHelp as e:
         print(f"{Path(__file__).name}: {e} (pass --all-runs to continue them anyway)")

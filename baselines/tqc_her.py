@@ -1,15 +1,18 @@
 """Train TQC + HER alone on HRC/TeleopAssist-v0, evaluate it beside the held-out operators, and the references.
 
     python baselines/tqc_her.py --task HRC/TeleopAssist-v0 --mode reach|pick_and_place --seeds 0-4
-        [--budget smoke|full] [--out DIR] [--publish] [--references-only]
+        [--budget smoke|full] [--out DIR] [--publish] [--references-only | --train-only]
 
 Trains sb3-contrib's TQC with SB3's HerReplayBuffer (future strategy, 4 sampled goals) under
 control="agent" for the task card's budget, then evaluates each seed under the card's protocol
 with the policy as the agent in the Kalman fusion (human_agent) and alone (agent), and once the
 references human_human, human and random. Writes one run folder per seed (config, exact
-command, commit, checkpoints with the HER buffer, curve.csv, model, evaluation records) under
-DIR/tqc_her/<task>/<budget>/ and one results file per mode under DIR/submissions/. A killed run,
-started again with the same command, resumes from its last checkpoint; a finished seed is reused.
+command, commit, the host it ran on, checkpoints with the HER buffer, curve.csv, model,
+evaluation records) under DIR/tqc_her/<task>/<budget>/ and one results file per mode under
+DIR/submissions/. A killed run, started again with the same command, resumes from its last
+checkpoint; a finished seed is reused. With --train-only only the seeds' run folders are written
+(no references, no results file); the same command without it, with every seed, reuses them and
+writes the results files.
 """
 
 from __future__ import annotations
@@ -43,6 +46,11 @@ def main(argv: list[str] | None = None) -> int:
     from hrc_bench.teleop_runs import train_and_evaluate
 
     try:
+        if args.references_only and args.train_only:
+            raise UsageError(
+                "--references-only writes only the references' results files, --train-only no results "
+                "file at all: pass one of them"
+            )
         paths = train_and_evaluate(
             task=args.task,
             teleop_task=args.mode,
@@ -51,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
             out=Path(args.out),
             progress=not args.no_progress,
             publish=args.publish,
+            write_results=not args.train_only,
         )
     except (UsageError, CardError, ValueError, FileNotFoundError) as e:
         print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)

@@ -43,13 +43,19 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def add_run_arguments(parser: argparse.ArgumentParser, out_help: str = "output folder") -> None:
-    """The options every baseline script shares: --budget, --out, --publish, --no-progress."""
+    """The options every baseline script shares: --budget, --out, --publish, --train-only, --no-progress."""
     parser.add_argument(
         "--budget", default="smoke", choices=BUDGET_TIERS, help="budget tier of the task card"
     )
     parser.add_argument("--out", default="runs", help=out_help)
     parser.add_argument(
         "--publish", action="store_true", help="also copy the results to leaderboards/submissions"
+    )
+    parser.add_argument(
+        "--train-only",
+        action="store_true",
+        help="train and evaluate these seeds into their run folders, write no results file; "
+        "the same command without it, with every seed, merges them",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 

@@ -1,4 +1,4 @@
-"""What a baseline run says about itself: the line a resumed or reused seed prints, and its time fields.
+"""What a baseline run says about itself: the line a resumed or reused seed prints, its time fields, where it ran.
 
 Every baseline driver trains seed after seed, each resumable from its own checkpoint, so one
 results file can come from several attempts (commands started again after a kill). A seed that
@@ -24,16 +24,46 @@ summary, so the list covers every attempt. The results file's ``training.time`` 
 
 Training times count what the driver times as training (learning steps and the validation
 between them, not building the model or the final evaluation), in seconds of wall time.
+
+Each seed's ``config.json`` also says where it ran (:func:`node`), and a driver asked for no
+results file (a script's ``--train-only``, one job of the main job's engine per seed) ends with
+one line saying what it trained (:func:`trained_only`); the same command without it, with every
+seed, reuses them and writes the results file.
 """
 
 from __future__ import annotations
 
+import os
+import socket
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["resumed", "reused", "say", "seed_time", "this_attempt_s", "time_block"]
+__all__ = [
+    "RAY_NODE_ID_VARIABLE",
+    "node",
+    "resumed",
+    "reused",
+    "say",
+    "seed_time",
+    "this_attempt_s",
+    "time_block",
+    "trained_only",
+]
+
+RAY_NODE_ID_VARIABLE = "HRC_BENCH_RAY_NODE_ID"
+"""The environment variable the main job's engine sets to the Ray node id a job runs on."""
+
+
+def node() -> dict[str, str | None]:
+    """Where this process runs, for a run folder's ``config.json``: ``host`` and ``ray_node_id``.
+
+    ``host`` is the machine's name (:func:`socket.gethostname`); ``ray_node_id`` is
+    ``HRC_BENCH_RAY_NODE_ID``, which the main job's engine (``hrc_bench/engine.py``) sets to the
+    Ray node id the job ran on: ``None`` outside the engine.
+    """
+    return {"host": socket.gethostname(), "ray_node_id": os.environ.get(RAY_NODE_ID_VARIABLE)}
 
 
 def say(line: str) -> None:
@@ -56,6 +86,14 @@ def resumed(label: str, checkpoint: Path | str, at: str, train_time_s: float, **
 def reused(label: str, path: Path | str) -> None:
     """Say that ``label`` was finished by an earlier attempt and its results at ``path`` are reused."""
     say(f"{label}: finished earlier, reusing its results ({path})")
+
+
+def trained_only(label: str, seeds: Sequence[int], folder: Path | str) -> None:
+    """Say (on stdout, a command's last line) that ``label`` trained ``seeds`` into ``folder`` and wrote no results file."""
+    print(
+        f"{label}: trained seed(s) {', '.join(str(s) for s in seeds)} into {folder}; no results file "
+        "(--train-only): run again without it, with every seed, to write it"
+    )
 
 
 def this_attempt_s(total_s: float, resumed_from: Sequence[Mapping[str, Any]]) -> float:

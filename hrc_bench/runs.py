@@ -2,7 +2,8 @@
 
 A run of one algorithm on one task at one budget writes, under ``OUT/<algo>/<task>/<budget>/``:
 
-- ``seed<k>/config.json``: resolved hyperparameters, budget, the exact command, the commit;
+- ``seed<k>/config.json``: resolved hyperparameters, budget, the exact command, the commit, and
+  where it ran (``node``: host and Ray node id, :func:`hrc_bench.run_log.node`);
 - ``seed<k>/checkpoint/``: model, replay buffer and progress, every few episodes (atomically);
   a killed run started again with the same command resumes from there (reseeded from the
   episode reached, so it is reproducible, but its later episodes differ from an uninterrupted run's)
@@ -11,11 +12,12 @@ A run of one algorithm on one task at one budget writes, under ``OUT/<algo>/<tas
   greedy return per product), ``seed<k>/eval.json`` (the protocol's episode records and the
   resume points; a finished seed is reused, ``dqfd seed 2: finished earlier, reusing its results``);
 
-and a results file for all seeds, ``OUT/submissions/<algo>_<task>_<budget>.json``. Its times:
-``meta.wall_time_s`` is the training time summed over the seeds and every attempt (each seed's
-``curve.train_wall_time_s``, evaluation not included); ``training.elapsed_s`` is the wall time of
-the command that wrote the file (this attempt: training, evaluation, reused seeds read back);
-``training.time`` says the same per seed, with this attempt's share and the resume points
+and a results file for all seeds, ``OUT/submissions/<algo>_<task>_<budget>.json`` (none with
+``write_results=False``: the seeds' folders only, for a later call with every seed to merge).
+Its times: ``meta.wall_time_s`` is the training time summed over the seeds and every attempt
+(each seed's ``curve.train_wall_time_s``, evaluation not included); ``training.elapsed_s`` is the
+wall time of the command that wrote the file (this attempt: training, evaluation, reused seeds
+read back); ``training.time`` says the same per seed, with this attempt's share and the resume points
 (:mod:`hrc_bench.run_log`).
 """
 
@@ -177,6 +179,7 @@ def train_seed(
         "hyperparameters": hp,
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "commit": _git_commit(),
+        "node": run_log.node(),
     }
     atomic_write_json(run_dir / "config.json", config)
 
@@ -280,11 +283,13 @@ def train_and_evaluate(
     progress: bool = True,
     publish: bool = False,
     override: dict[str, int] | None = None,
-) -> Path:
+    write_results: bool = True,
+) -> Path | None:
     """Train and evaluate ``algo`` on every seed; write and return the results file.
 
     The results file's time fields are the module docstring's (``meta.wall_time_s``,
-    ``training.elapsed_s``, ``training.time``).
+    ``training.elapsed_s``, ``training.time``). ``write_results=False`` (``--train-only``): the
+    seeds' run folders only, no results file (nor ``publish``); returns ``None``.
     """
     from tqdm.auto import tqdm
 
@@ -304,6 +309,9 @@ def train_and_evaluate(
         times[seed] = run_log.seed_time(
             per_seed[seed]["curve"]["train_wall_time_s"], per_seed[seed].get("resumed_from", []), reused
         )
+    if not write_results:
+        run_log.trained_only(algo, seeds, base)
+        return None
     elapsed = time.perf_counter() - start  # this command's wall time (kept as training.elapsed_s)
     records = [r for s in seeds for r in per_seed[s]["records"]]
     convergence = {str(s): per_seed[s]["curve"]["episodes_to_convergence"] for s in seeds}

@@ -16,8 +16,10 @@ The Hu-bot study's protocol (Section 4.3), as the task card sets it:
 - **Final test** (the protocol's ``evaluate``): the best policy of each run, 3 episodes from
   each start, the robot alone.
 
-A run writes under ``OUT/td3/warehouse_collect/<budget>/run<k>/``: ``setup_i/`` (``checkpoint/``
-every stage, ``best/`` the best stage's model and buffer, ``stages.json``, ``eval.json``) and
+A run writes under ``OUT/td3/warehouse_collect/<budget>/run<k>/``: ``setup_i/`` (``config.json``:
+the run's seed, budget, hyperparameters, the exact command, the commit and where it ran,
+:func:`hrc_bench.run_log.node`; ``checkpoint/`` every stage, ``best/`` the best stage's model
+and buffer, ``summary.json``: the stages, the best one and the final test's records) and
 ``setup_iia/`` / ``setup_iib/`` alike. A killed run started again with the same command resumes
 from its last stage (reseeded from the stage reached) and says so on stderr
 (``td3 run 0 setup I: resumed from .../run0/setup_i/checkpoint at stage 3 of 6``); a finished setup
@@ -28,7 +30,9 @@ The results files' times: ``meta.wall_time_s`` is the training time (the stages'
 validation) summed over the runs and every attempt, the final test not included;
 ``training.time`` adds the wall time of the command that wrote the file
 (``wall_time_this_attempt_s``), this attempt's training and each run's resume points
-(:mod:`hrc_bench.run_log`).
+(:mod:`hrc_bench.run_log`). With ``write_results=False`` (the scripts' ``--train-only``) the
+setups train and test their runs' folders and no results file is written; Setup II of run ``k``
+then needs only Setup I's run ``k``.
 """
 
 from __future__ import annotations
@@ -141,6 +145,32 @@ def _note_resume(label: str, checkpoint: Path, state: dict[str, Any], n_stages: 
     state.setdefault("resumed_from", []).append(point)  # older checkpoints lack the list
 
 
+def _write_config(
+    folder: Path,
+    card: TaskCard,
+    method: str,
+    seed: int,
+    budget: dict[str, int],
+    hp: dict[str, Any],
+    **extra: Any,
+) -> None:
+    """A setup's ``config.json``: what it trains, with which command and commit, and where it runs."""
+    atomic_write_json(
+        folder / "config.json",
+        {
+            "algo": method,
+            "task": card.id,
+            "seed": seed,
+            "budget_values": budget,
+            **extra,
+            "hyperparameters": hp,
+            "command": " ".join([Path(sys.executable).name, *sys.argv]),
+            "commit": _git_commit(),
+            "node": run_log.node(),
+        },
+    )
+
+
 def _threads() -> None:
     import torch
 
@@ -216,6 +246,7 @@ def setup_i(
         run_log.reused(label, done)
         return dict(json.loads(done.read_text()))
     hp = load_hyperparams("td3", card.id)
+    _write_config(folder, card, "td3", seed, budget, hp)
     n_stages = budget["steps"] // budget["stage_steps"]
     env, val_env = gym.make(card.id), gym.make(card.id)
     state = _load_state(folder / "checkpoint")
@@ -291,6 +322,8 @@ def setup_ii(
             f"{best_i} has no best stage; run Setup I (baselines/td3.py) for this run first"
         )
     hp = load_hyperparams("td3", card.id)
+    method = "td3_help" if with_help else "td3_no_help"
+    _write_config(folder, card, method, seed, budget, hp, helper=helper if with_help else None)
     env = gym.make(card.id, human=helper) if with_help else gym.make(card.id)
     val_env = gym.make(card.id)
     stage_seed = run_seed(seed, 10_000 + (1 if with_help else 2))
@@ -336,7 +369,6 @@ def setup_ii(
         effort if with_help else None,
     )
     best = cls.load(folder / "best" / "model.zip", device="cpu")
-    policy_id = "td3_help" if with_help else "td3_no_help"
     summary = {
         "seed": seed,
         "helper": helper if with_help else None,
@@ -345,7 +377,7 @@ def setup_ii(
         "best": state["best"],
         "train_wall_time_s": round(state["wall_time_s"], 3),
         "resumed_from": state["resumed_from"],
-        "records": evaluate(sb3_policy(best), card, policy_id=policy_id, train_seed=seed),
+        "records": evaluate(sb3_policy(best), card, policy_id=method, train_seed=seed),
     }
     atomic_write_json(done, summary)
     shutil.rmtree(folder / "checkpoint", ignore_errors=True)
@@ -418,8 +450,12 @@ def run_setup_i(
     progress: bool = True,
     publish: bool = False,
     override: dict[str, int] | None = None,
-) -> Path:
-    """Setup I for every run (``seeds`` default: the first ``runs`` train seeds of the card)."""
+    write_results: bool = True,
+) -> Path | None:
+    """Setup I for every run (``seeds`` default: the first ``runs`` train seeds of the card).
+
+    Returns the results file; ``write_results=False``: the runs' folders only, ``None``.
+    """
     from tqdm.auto import tqdm
 
     card = load_card(task)
@@ -428,9 +464,15 @@ def run_setup_i(
     base = _base(out, budget, card)
     start = time.perf_counter()
     atomic_write_json(
-        base / "config.json", {"command": " ".join(sys.argv), "commit": _git_commit(), "budget": values}
+        base / "config.json",
+        {"command": " ".join(sys.argv), "commit": _git_commit(), "budget": values, "node": run_log.node()},
     )
     reused = {s for s in seeds if (base / f"run{s}" / "setup_i" / "summary.json").exists()}
+    if not write_results:  # the inspection is the results file's (recomputed whenever it is written)
+        for s in tqdm(seeds, desc=f"TD3 Setup I {task} [{budget}]", unit="run", disable=not progress):
+            setup_i(card, s, values, base / f"run{s}", progress)
+        run_log.trained_only("td3", seeds, base)
+        return None
     summaries = [
         {**setup_i(card, s, values, base / f"run{s}", progress), **inspect(card, base / f"run{s}")}
         for s in tqdm(seeds, desc=f"TD3 Setup I {task} [{budget}]", unit="run", disable=not progress)
@@ -467,8 +509,13 @@ def run_setup_ii(
     publish: bool = False,
     override: dict[str, int] | None = None,
     all_runs: bool = False,
-) -> tuple[Path, Path]:
-    """Setup II-a and II-b for the imperfect runs of a finished Setup I; the paired comparison."""
+    write_results: bool = True,
+) -> tuple[Path, ...]:
+    """Setup II-a and II-b for the imperfect runs of a finished Setup I; the paired comparison.
+
+    Needs Setup I's runs of ``seeds`` only. Returns II-a's and II-b's results files;
+    ``write_results=False``: the runs' folders only, no results file nor comparison, ``()``.
+    """
     import json
 
     from tqdm.auto import tqdm
@@ -499,6 +546,9 @@ def run_setup_ii(
         helper = helpers[s % len(helpers)]  # by seed: the same helper however the runs are split
         with_help.append(setup_ii(card, s, values, base / f"run{s}", True, helper, progress))
         without.append(setup_ii(card, s, values, base / f"run{s}", False, helper, progress))
+    if not write_results:
+        run_log.trained_only("td3 setup II", imperfect, base)
+        return ()
 
     def per_run(summaries: list[dict[str, Any]], metric: str) -> np.ndarray:
         return np.array([np.mean([r[metric] for r in s["records"]]) for s in summaries])

@@ -26,13 +26,15 @@ and ``operator_effort`` (m of operator commands), plus the action log and ``env_
 verify reports it as not replayable.
 
 A run writes under ``OUT/tqc_her/<task>/<budget>/``: ``seed<k>/config.json`` (resolved
-hyperparameters, budget, the exact command, the commit), ``seed<k>/checkpoint/`` (model, HER
-replay buffer and progress every ``checkpoint_steps``; a killed run started again with the same
-command resumes there, reseeded from the step reached, and says so on stderr:
+hyperparameters, budget, the exact command, the commit, where it ran:
+:func:`hrc_bench.run_log.node`), ``seed<k>/checkpoint/`` (model, HER replay buffer and progress
+every ``checkpoint_steps``; a killed run started again with the same command resumes there,
+reseeded from the step reached, and says so on stderr:
 ``tqc_her seed 0: resumed from .../seed0/checkpoint at step 800 of 1200``), ``seed<k>/curve.csv``
 (one row per checkpoint), ``seed<k>/model.zip``, ``seed<k>/eval.json`` (a finished seed: reused,
 ``tqc_her seed 0: finished earlier, reusing its results``), and ``references/<mode>.json``; the
-results files go to ``OUT/submissions/``.
+results files go to ``OUT/submissions/`` (with ``write_results=False``, the scripts'
+``--train-only``, neither the references nor any results file: the seeds' folders only).
 
 The trained modes' results files: ``meta.wall_time_s`` is the training time summed over the
 seeds and every attempt (evaluation not included; ``training.runs.<k>.resumed_at`` lists the
@@ -343,6 +345,7 @@ def train(
             "demonstrations": demos,
             "command": " ".join([Path(sys.executable).name, *sys.argv]),
             "commit": _git_commit(),
+            "node": run_log.node(),
         },
     )
     ckpt = run_dir / "checkpoint"
@@ -652,10 +655,13 @@ def train_and_evaluate(
     progress: bool = True,
     publish: bool = False,
     override: dict[str, int] | None = None,
+    write_results: bool = True,
 ) -> list[Path]:
     """Every seed and every reference; write and return the results files (one per mode).
 
     With no ``seeds`` only the references (human_human, human, random) are evaluated and written.
+    ``write_results=False``: the seeds are trained and evaluated into their folders, nothing else
+    (no references, no results file); returns ``[]``.
     """
     from tqdm.auto import tqdm
 
@@ -670,6 +676,9 @@ def train_and_evaluate(
         seed_run(card, env_id, s, values, base / f"seed{s}", progress, cache)
         for s in tqdm(seeds, desc=f"tqc_her {env_id} [{budget}]", unit="seed", disable=not progress)
     ]
+    if not write_results:
+        run_log.trained_only(ALGO, seeds, base)
+        return []
     references = {
         m: reference_run(card, env_id, m, values, base / "references", progress, cache) for m in REFERENCES
     }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import sys
 from pathlib import Path
 
@@ -210,15 +211,27 @@ def test_baseline_script_rejects_a_bad_thread_count(capsys):
 
 
 @pytest.mark.expensive
-def test_baseline_script_at_smoke_budget(tmp_path, capsys):
-    """The CI run: train on D1 at the smoke budget, report accuracy, evaluate in closed loop, write results."""
+def test_baseline_script_at_smoke_budget(tmp_path, capsys, monkeypatch):
+    """The CI run: train on D1 at the smoke budget and evaluate in closed loop --train-only (the run
+    folder, no results file); then again without it: the seed reused, accuracy reported, results written."""
     from hrc_bench.leaderboard import load_results
 
     sd.build(SMALL)
+    monkeypatch.setenv("HRC_BENCH_RAY_NODE_ID", "node-2")
     out = tmp_path / "runs"
+    base = out / "cnn" / "station_assist_small" / "d1" / "smoke"
     args = ["--task", SMALL, "--train", "D1", "--budget", "smoke", "--seeds", "0", "--out", str(out)]
+    assert _run_script([*args, "--no-progress", "--train-only"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == (
+        f"cnn d1: trained seed(s) 0 into {base}; no results file (--train-only): "
+        "run again without it, with every seed, to write it"
+    )
+    assert not (out / "submissions").exists() and (base / "seed0" / "eval.json").exists()
+    config = json.loads((base / "seed0" / "config.json").read_text())
+    assert config["node"] == {"host": socket.gethostname(), "ray_node_id": "node-2"}
     assert _run_script([*args, "--no-progress"]) == 0
-    printed = capsys.readouterr().out
+    printed, err = capsys.readouterr()
+    assert f"cnn d1 seed 0: finished earlier, reusing its results ({base / 'seed0' / 'eval.json'})" in err
     assert "closed loop on 9 episodes" in printed
     path = out / "submissions" / "cnn_d1_station_assist_small_smoke.json"
     results = load_results(path)
@@ -226,9 +239,11 @@ def test_baseline_script_at_smoke_budget(tmp_path, capsys):
     table = results.training["accuracy_table"]
     assert table["train"] == "D1" and table["validation"] == "D3" and 0 <= table["test_pct"] <= 100
     assert all("waiting_time" in r and "safety_violations" in r for r in results.records)
-    # a second call finds the finished seed and rewrites the same records without training again
-    assert _run_script([*args, "--no-progress"]) == 0
-    assert json.loads(path.read_text())["records"] == [dict(r) for r in results.records]
+    assert (
+        json.loads(path.read_text())["records"]
+        == json.loads((base / "seed0" / "eval.json").read_text())["records"]
+    )
+    assert json.loads(path.read_text())["training"]["time"]["seeds"]["0"]["status"] == "reused"
 
 
 def test_reference_policies_write_results(tmp_path, capsys):
@@ -242,6 +257,9 @@ def test_reference_policies_write_results(tmp_path, capsys):
     assert len(results.records) == 9 and all(r["safety_violations"] == 0 for r in results.records)
     assert _run_script(["--task", SMALL, "--reference", "psychic", "--no-progress"]) == 2
     assert "unknown reference policy 'psychic'; known: hold, random, oracle" in capsys.readouterr().err
+    assert _run_script(["--task", SMALL, "--reference", "oracle", "--train-only", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "--reference trains nothing" in err and "pass one of them" in err and err.count("\n") == 1
 
 
 def test_baseline_weighs_hazard_stop_images_by_its_hyperparameter(hazard_series):

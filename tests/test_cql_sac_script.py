@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -50,14 +51,28 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
 @pytest.mark.parametrize(
     ("algo", "method"), [("cql_sac", "CQL-SAC (mixed data)"), ("bc", "Behaviour cloning (mixed data)")]
 )
-def test_smoke_budget_writes_results_and_a_leaderboard_row(tmp_path, algo, method):
+def test_smoke_budget_writes_results_and_a_leaderboard_row(tmp_path, monkeypatch, algo, method):
     """The whole script under the protocol, for the SB3 learner (CQL-SAC; SAC offline is the same
-    code with the penalty off, trained in the tests below) and for behaviour cloning."""
+    code with the penalty off, trained in the tests below) and for behaviour cloning: first
+    --train-only (the seed's folder, no results file), then again without it (reused, merged)."""
     small_datasets()
+    monkeypatch.setenv("HRC_BENCH_RAY_NODE_ID", "node-5")  # the subprocess inherits it
     card = load_card(TASK)
     out = tmp_path / "runs"
-    done = run("--algo", algo, "--dataset", "mixed", "--seeds", "0", "--out", str(out), "--no-progress")
+    base = out / algo / "cobot_pick_place" / "mixed" / "smoke"
+    run_dir = base / "seed0"
+    args = ("--algo", algo, "--dataset", "mixed", "--seeds", "0", "--out", str(out), "--no-progress")
+    trained = run(*args, "--train-only")
+    assert trained.returncode == 0, trained.stderr
+    assert trained.stdout.splitlines()[-1] == (
+        f"{algo}: trained seed(s) 0 into {base}; no results file (--train-only): "
+        "run again without it, with every seed, to write it"
+    )
+    assert not (out / "submissions").exists() and (run_dir / "eval.json").exists()
+    finished = (run_dir / "eval.json").stat().st_mtime_ns
+    done = run(*args)  # the finished run is reused: neither trained nor evaluated again
     assert done.returncode == 0, done.stderr
+    assert f"{algo} seed 0: finished earlier, reusing its results ({run_dir / 'eval.json'})" in done.stderr
     assert "TSR pick" in done.stdout
     path = out / "submissions" / f"{algo}_mixed_cobot_pick_place_smoke.json"
     results = load_results(path)  # validates it
@@ -69,20 +84,15 @@ def test_smoke_budget_writes_results_and_a_leaderboard_row(tmp_path, algo, metho
     curves = (results.training or {})["curves"]["0"]
     assert [row["gradient_steps"] for row in curves["pick"]] == [150, 300]  # an evaluation per epoch
     assert {"eval_success", "eval_return"} <= set(curves["place"][0])
-    run_dir = out / algo / "cobot_pick_place" / "mixed" / "smoke" / "seed0"
     header = (run_dir / "pick" / "curve.csv").read_text().splitlines()[0]
     assert header.startswith("epoch,gradient_steps,eval_success,eval_return")
     config = json.loads((run_dir / "config.json").read_text())
     assert config["datasets"]["place"]["card"]["episodes"] == 12 and "commit" in config
+    assert config["node"] == {"host": socket.gethostname(), "ray_node_id": "node-5"}
     assert not (run_dir / "pick" / "checkpoint").exists()  # removed once the phase is done
-
-    # Started again, the finished run is reused: same records, neither trained nor evaluated again.
-    finished = (run_dir / "eval.json").stat().st_mtime_ns
-    again = run("--algo", algo, "--seeds", "0", "--out", str(out), "--no-progress")
-    assert again.returncode == 0, again.stderr
-    assert f"{algo} seed 0: finished earlier, reusing its results ({run_dir / 'eval.json'})" in again.stderr
-    assert load_results(path).records == results.records
-    times = (load_results(path).training or {})["time"]
+    merged = json.loads(path.read_text())["records"]
+    assert merged == json.loads((run_dir / "eval.json").read_text())["records"]
+    times = (results.training or {})["time"]
     assert times["seeds"]["0"]["status"] == "reused" and times["train_time_this_attempt_s"] == 0.0
     assert times["train_time_total_s"] == results.meta["wall_time_s"] > 0
     assert (run_dir / "eval.json").stat().st_mtime_ns == finished

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -34,10 +35,31 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_path):
+def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_path, monkeypatch):
+    """--train-only trains and evaluates the seed into its folder, nothing else; the same command
+    without it reuses the seed and writes every mode's results file."""
+    monkeypatch.setenv("HRC_BENCH_RAY_NODE_ID", "node-1")  # the subprocesses inherit it
     args = ("--task", TASK, "--mode", "reach", "--seeds", "0", "--budget", "smoke", "--out", str(tmp_path))
-    first = run(*args, "--no-progress")
+    base = tmp_path / "tqc_her" / "teleop_assist" / "smoke"
+    run_dir = base / "seed0"
+    first = run(*args, "--no-progress", "--train-only")
     assert first.returncode == 0, first.stderr
+    assert first.stdout.splitlines()[-1] == (
+        f"tqc_her: trained seed(s) 0 into {base}; no results file (--train-only): "
+        "run again without it, with every seed, to write it"
+    )
+    assert not (tmp_path / "submissions").exists() and not (base / "references").exists()
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["hyperparameters"]["n_sampled_goal"] == 4 and config["commit"]
+    assert config["node"] == {"host": socket.gethostname(), "ray_node_id": "node-1"}
+    assert (run_dir / "curve.csv").read_text().startswith("steps,wall_time_s")
+    assert not (run_dir / "checkpoint").exists()  # removed once the seed is trained
+
+    finished = (run_dir / "eval.json").stat().st_mtime_ns
+    second = run(*args, "--no-progress")
+    assert second.returncode == 0, second.stderr
+    assert (run_dir / "eval.json").stat().st_mtime_ns == finished  # reused, not retrained
+    assert f"tqc_her seed 0: finished earlier, reusing its results ({run_dir / 'eval.json'})" in second.stderr
     submissions = tmp_path / "submissions"
     for stem in STEMS:
         results = load_results(submissions / f"{stem}_teleop_assist_smoke.json")  # validates the schema
@@ -54,21 +76,10 @@ def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_
     assert {r["mean_agent_weight"] for r in human.records} == {0.0} and human.records[0]["train_seed"] is None
     # The leaderboard accepts them under the card's protocol (eval seeds, held-out partners).
     assert build_leaderboard(submissions, tmp_path / "leaderboard")
-    run_dir = tmp_path / "tqc_her" / "teleop_assist" / "smoke" / "seed0"
-    config = json.loads((run_dir / "config.json").read_text())
-    assert config["hyperparameters"]["n_sampled_goal"] == 4 and config["commit"]
-    assert (run_dir / "curve.csv").read_text().startswith("steps,wall_time_s")
-    assert not (run_dir / "checkpoint").exists()  # removed once the seed is trained
-
-    finished = (run_dir / "eval.json").stat().st_mtime_ns
-    second = run(*args, "--no-progress")
-    assert second.returncode == 0, second.stderr
-    assert (run_dir / "eval.json").stat().st_mtime_ns == finished  # reused, not retrained
-    assert f"tqc_her seed 0: finished earlier, reusing its results ({run_dir / 'eval.json'})" in second.stderr
     times = json.loads((submissions / "tqc_her_teleop_assist_smoke.json").read_text())["training"]["time"]
     assert times["seeds"]["0"]["status"] == "reused" and times["train_time_this_attempt_s"] == 0.0
     assert times["train_time_total_s"] == agent.meta["wall_time_s"]
-    assert second.stdout.splitlines()[:5] == first.stdout.splitlines()[:5]  # the same summaries
+    assert len([line for line in second.stdout.splitlines() if "[smoke]" in line]) == len(STEMS)
 
 
 def test_references_only_trains_nothing_and_writes_the_reference_modes(tmp_path):
@@ -127,6 +138,8 @@ def test_a_killed_run_continues_from_its_checkpoint(tmp_path, capsys):
 
 
 def test_bad_input_is_one_line_and_exit_2(tmp_path):
+    both = run("--references-only", "--train-only", "--out", str(tmp_path))
+    assert both.returncode == 2 and "pass one of them" in both.stderr and both.stderr.count("\n") == 1
     bad = run("--task", "HRC/LetterAssembly-v0", "--out", str(tmp_path))
     assert bad.returncode == 2 and "not a TeleopAssist task" in bad.stderr and bad.stderr.count("\n") == 1
     bad = run("--task", "HRC/TeleopAssistPickPlace-v0", "--mode", "reach", "--out", str(tmp_path))
