@@ -22,8 +22,9 @@ $(BIN)/.installed: pyproject.toml
 
 setup: $(BIN)/.installed
 
-# The main job: baselines/run_all.py runs its jobs (dataset builds, baselines, reference
-# policies) one per core at a time, each into runs/<budget>/logs/<job>.log; `--list` shows them.
+# The main job: baselines/run_all.py runs its jobs (dataset builds, each seed of each baseline and
+# its merge, reference policies) on a local Ray instance it starts and stops, one per core at a
+# time, each into runs/<budget>/logs/<job>.log; `--list` shows them, `--address` uses a cluster.
 smoke: setup
 	@start=$$(date +%s); \
 	$(BIN)/python baselines/run_all.py --budget smoke && \

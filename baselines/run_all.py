@@ -1,16 +1,21 @@
-"""Train and evaluate every reference baseline of the suite at one budget, several jobs at a time.
+"""Train and evaluate every reference baseline of the suite at one budget, on Ray.
 
-    python baselines/run_all.py [--budget smoke|sitting|full] [--jobs N] [--out DIR] [--publish]
-                                [--only NAME ...] [--list]
+    python baselines/run_all.py [--budget smoke|sitting|full] [--jobs N | --address HOST:PORT|auto]
+                                [--out DIR] [--publish] [--only NAME ...] [--list]
 
 This is the main job behind ``make smoke`` and ``make full``: the dataset builds, the baselines
 of the five tasks and their reference policies, as one plan of jobs with their dependencies
-(``--budget sitting``: the headline tier's, :func:`sitting_plan`)
-(``hrc_bench.jobs``). Jobs run ``--jobs`` at a time (default: one per core; each uses one
-core), each into DIR/logs/<job>.log; a line is printed as each starts and ends, with a failed
-job's last log lines. Every script resumes from its checkpoints, so after a crash or Ctrl-C the
-same command redoes only what did not finish. ``--only`` runs the named jobs and what they need.
-Exits 1 if a job failed. The leaderboard is built afterwards (``hrc-bench leaderboard build``).
+(``--budget sitting``: the headline tier's, :func:`sitting_plan`). A baseline with several seeds
+is one job per seed (``dqfd-letter-s0``: ``--train-only``, into its run folder) and a merge
+(``dqfd-letter``: the same script with every seed, which reuses them and writes the results
+file), so the seeds spread over the CPUs and nodes. The plan runs on Ray (:mod:`hrc_bench.engine`):
+by default a local instance of ``--jobs`` CPUs (one per core) started for the run and stopped
+after it; ``--address`` runs it on an existing cluster (``ray start --head``), whose nodes must
+see this folder at the same path. Each job uses one CPU and writes DIR/logs/<job>.log; a line is
+printed as each starts (and on which node) and ends, with a failed job's last log lines. Every
+script resumes from its checkpoints, so after a crash or Ctrl-C the same command redoes only what
+did not finish. ``--only`` runs the named jobs and what they need. Exits 1 if a job failed. The
+leaderboard is built afterwards (``hrc-bench leaderboard build``).
 """
 
 from __future__ import annotations
@@ -21,7 +26,9 @@ import sys
 import time
 from pathlib import Path
 
-from hrc_bench.jobs import Job, JobError, run_jobs, summary_table
+from hrc_bench.cli import parse_seeds
+from hrc_bench.engine import Job, JobError, run_plan, summary_table
+from hrc_bench.sweep import per_seed
 
 LETTER = "HRC/LetterAssembly-v0"
 WAREHOUSE = "HRC/WarehouseCollect-v0"
@@ -35,7 +42,44 @@ def _cli() -> str:
     return str(here) if here.exists() else "hrc-bench"
 
 
+def split_seeds(jobs: list[Job], out: str, budget: str) -> list[Job]:
+    """Every job of ``jobs`` that trains several seeds, split by :func:`per_seed`; dependents of a
+    per-seed baseline (TD3 + help after TD3) wait for that seed only, then their own merge."""
+    from hrc_bench.cards import load_card
+
+    warehouse = load_card(WAREHOUSE)
+    runs = list(warehouse.train_seeds[: warehouse.budget(budget)["runs"]])
+    split: list[Job] = []
+    for job in jobs:
+        argv = list(job.argv)
+        trains = any(a.startswith("baselines/") and a != "baselines/anchors.py" for a in argv)
+        if not trains or "--reference" in argv or "--references-only" in argv:
+            split.append(job)
+            continue
+        seeds: str | list[int] | None = argv[argv.index("--seeds") + 1] if "--seeds" in argv else None
+        if seeds is None and ("baselines/td3.py" in argv or "baselines/td3_human.py" in argv):
+            seeds = runs
+        if seeds is None:
+            split.append(job)
+            continue
+        parts = per_seed(job, parse_seeds(seeds) if isinstance(seeds, str) else seeds, out)
+        if "baselines/td3_human.py" in argv and len(parts) > 1:  # run k continues Setup I's run k
+            parts = [
+                Job(p.name, p.argv, tuple(f"{d}-s{p.name.rsplit('-s', 1)[1]}" for d in p.after), p.cost)
+                if p is not parts[-1]
+                else p
+                for p in parts
+            ]
+        split.extend(parts)
+    return split
+
+
 def plan(budget: str, out: str, publish: bool) -> list[Job]:
+    """The jobs of ``budget``, the seeds of each baseline as jobs of their own (:func:`split_seeds`)."""
+    return split_seeds(whole_plan(budget, out, publish), out, budget)
+
+
+def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
     """The jobs of ``budget``, in the order of the README; costs are seconds measured on 2 cores."""
     if budget == "sitting":
         return sitting_plan(out, publish)
@@ -245,7 +289,14 @@ def _cores() -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", default="smoke", choices=["smoke", "sitting", "full"])
-    parser.add_argument("--jobs", type=int, default=None, help="jobs at a time (default: one per core)")
+    parser.add_argument(
+        "--jobs", type=int, default=None, help="CPUs of the local Ray instance (default: one per core)"
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="run on this Ray cluster (HOST:PORT, or auto) instead of a local instance",
+    )
     parser.add_argument("--out", default=None, help="run folder (default: runs/<budget>)")
     parser.add_argument("--publish", action="store_true", help="also copy results to leaderboards/")
     parser.add_argument(
@@ -264,12 +315,16 @@ def main(argv: list[str] | None = None) -> int:
                 after = f"  (after {', '.join(job.after)})" if job.after else ""
                 print(f"{job.name}: {' '.join(job.argv)}{after}")
             return 0
-        workers = args.jobs if args.jobs is not None else _cores()
-        print(f"{len(jobs)} jobs at the {args.budget} budget, {workers} at a time; logs in {out}/logs/")
+        if args.address is not None and args.jobs is not None:
+            raise JobError("--jobs sizes a local Ray instance; a cluster (--address) has its own CPUs")
+        workers = None if args.address is not None else (args.jobs if args.jobs is not None else _cores())
+        at = f"{workers} at a time" if workers else f"on the Ray cluster at {args.address}"
+        print(f"{len(jobs)} jobs at the {args.budget} budget, {at}; logs in {out}/logs/")
         start = time.perf_counter()
-        results = run_jobs(
+        results = run_plan(
             jobs,
             workers=workers,
+            address=args.address,
             log_dir=Path(out) / "logs",
             # one thread per job: the jobs already fill the cores; progress bars in the logs
             # update every 10 s rather than many times a second

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -169,6 +170,21 @@ def _sb3_class(algo: str, builtin: Any) -> Any:
     )
 
 
+def evaluate_part(
+    part: list[Any], spec: str, algo: str | None, env_id: str, card: Any, policy_id: str, cwd: str
+) -> list[Any]:
+    """One part of a protocol's episodes on a Ray node (``hrc-bench evaluate --address``)."""
+    import gymnasium as gym
+
+    from hrc_bench.protocol import rollouts
+
+    os.chdir(cwd)  # a model's relative path, a module:callable next to the driver's folder
+    if cwd not in sys.path:
+        sys.path.insert(0, cwd)
+    policy = load_policy(spec, gym.make(env_id), algo)
+    return rollouts(env_id, part, policy, card, progress=False, policy_id=policy_id)
+
+
 def cmd_evaluate(args: argparse.Namespace) -> None:
     import gymnasium as gym
 
@@ -201,8 +217,20 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     start = time.perf_counter()
     records = []
     for spec, seed in zip(args.policy, seeds, strict=True):
-        policy = load_policy(spec, env, args.algo)
-        records += evaluate(policy, card, policy_id=method, train_seed=seed, env_id=args.task, progress=True)
+        policy = load_policy(spec, env, args.algo)  # here too: a bad spec fails before any node works
+        rollout = None
+        if args.address is not None:
+            from hrc_bench import engine
+
+            def rollout(env_id: str, plan: list[Any], spec: str = spec) -> list[Any]:
+                address = None if args.address == "local" else args.address
+                return engine.spread(
+                    evaluate_part, plan, spec, args.algo, env_id, card, method, os.getcwd(), address=address
+                )
+
+        records += evaluate(
+            policy, card, policy_id=method, train_seed=seed, env_id=args.task, progress=True, rollout=rollout
+        )
     results = results_file(
         records,
         method=method,
@@ -399,6 +427,46 @@ def cmd_score(args: argparse.Namespace) -> None:
     print(score_files(args.files, by_human=args.by_human))
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from hrc_bench.engine import run_plan, summary_table
+    from hrc_bench.sweep import grid_jobs, load_grid
+
+    grid = load_grid(
+        args.grid,
+        tasks=args.tasks,
+        methods=args.methods,
+        seeds=args.seeds,
+        budgets=args.budgets,
+    )
+    jobs = grid_jobs(grid, args.out)
+    if args.list:
+        for job in jobs:
+            after = f"  (after {', '.join(job.after)})" if job.after else ""
+            print(f"{job.name}: {' '.join(job.argv)}{after}")
+        return 0
+    if args.address is not None and args.jobs is not None:
+        raise UsageError("--jobs sizes a local Ray instance; a cluster (--address) has its own CPUs")
+    print(
+        f"sweep: {len(grid.tasks)} task(s) x {len(grid.methods)} method(s) x {len(grid.seeds)} seed(s) x "
+        f"{len(grid.budgets)} budget(s): {len(jobs)} jobs; logs in {args.out}/logs/"
+    )
+    results = run_plan(
+        jobs,
+        log_dir=Path(args.out) / "logs",
+        address=args.address,
+        workers=args.jobs,
+        env={"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "TQDM_MININTERVAL": "10"},
+        progress=not args.no_progress,
+    )
+    print(summary_table(results))
+    failed = [r.name for r in results.values() if r.status != "ok"]
+    if failed:
+        print(f"not done: {', '.join(failed)}; the same command resumes them", file=sys.stderr)
+        return 1
+    print(f"tables in {args.out}/leaderboard/")
+    return 0
+
+
 def cmd_compare(args: argparse.Namespace) -> None:
     from hrc_bench.io import atomic_write_json
     from hrc_bench.leaderboard import compare_files, format_comparison
@@ -462,8 +530,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("task")
     p.set_defaults(func=cmd_describe)
 
+    p = sub.add_parser(
+        "sweep",
+        help="run a grid of tasks x methods x seeds x budgets on Ray, then build its leaderboard tables",
+        description=" ".join(
+            (__import__("hrc_bench.sweep").sweep.__doc__ or "").split("\n\n")[2].split()
+        ).replace("``", "`"),
+    )
+    p.add_argument("grid", nargs="?", default=None, help="a grid file (TOML: tasks, methods, seeds, budgets)")
+    p.add_argument("--tasks", nargs="+", default=None, metavar="TASK", help="task ids")
+    p.add_argument(
+        "--methods", nargs="+", default=None, metavar="METHOD", help="baselines, module:callable, script:PATH"
+    )
+    p.add_argument("--seeds", default=None, help="train seeds, e.g. 0-2 (default 0)")
+    p.add_argument("--budgets", nargs="+", default=None, metavar="TIER", help="budget tiers (default smoke)")
+    p.add_argument("--out", default="runs/sweep", help="output folder (default runs/sweep)")
+    p.add_argument(
+        "--address", default=None, help="a Ray cluster (HOST:PORT or auto); default a local instance"
+    )
+    p.add_argument(
+        "--jobs", type=int, default=None, help="CPUs of the local instance (default: one per core)"
+    )
+    p.add_argument("--list", action="store_true", help="print the plan and exit")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
+
     p = sub.add_parser("evaluate", help="evaluate a policy under a task's protocol and write a results file")
     p.add_argument("--task", required=True)
+    p.add_argument(
+        "--address",
+        default=None,
+        help="spread the episodes over this Ray cluster (HOST:PORT, auto; local: a local instance); "
+        "the records are those of a run in this process",
+    )
     p.add_argument(
         "--policy",
         required=True,
@@ -628,7 +727,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ImportError:
         pass
     try:
-        args.func(args)
+        code = args.func(args)
     except user_errors as e:
         print(f"hrc-bench {args.command}: error: {e}", file=sys.stderr)
         return EXIT_USAGE
@@ -639,7 +738,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted; runs resume from their last checkpoint", file=sys.stderr)
         return 130
-    return 0
+    return code if isinstance(code, int) else 0
 
 
 if __name__ == "__main__":

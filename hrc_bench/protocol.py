@@ -141,8 +141,13 @@ def evaluate(
     humans: tuple[str, ...] | None = None,
     env_id: str | None = None,
     progress: bool = False,
+    rollout: Callable[[str, list[EvalEpisode]], list[Rolled]] | None = None,
 ) -> list[dict[str, Any]]:
     """Evaluate ``policy`` under the protocol; return one flat record per episode.
+
+    ``rollout(env_id, plan)``, if given, runs the plan's episodes instead of this process (what
+    ``hrc-bench evaluate --address`` spreads over a Ray cluster, :func:`rollouts` on each part):
+    each episode is reset from its own seed, so the records do not depend on where it ran.
 
     ``humans`` defaults to the card's evaluation humans (its held-out test profiles unless it
     names ``eval_humans``); ``env_id`` to the card's task. A policy with ``batched = True``
@@ -160,10 +165,12 @@ def evaluate(
     probe.close()
     humans = eval_humans(card, env_id) if humans is None else humans
     plan = list(episodes(card, humans, None if products is None else tuple(products)))
-    if getattr(policy, "batched", False):
-        rolled = _run_lockstep(env_id, plan, policy, card, progress=progress, policy_id=policy_id)
+    if rollout is not None:
+        rolled = rollout(env_id, plan)
     else:
-        rolled = _run_one_by_one(env_id, plan, policy, card, progress=progress, policy_id=policy_id)
+        rolled = rollouts(env_id, plan, policy, card, progress=progress, policy_id=policy_id)
+    if len(rolled) != len(plan):
+        raise RuntimeError(f"the rollout returned {len(rolled)} episodes for a plan of {len(plan)}")
     records = []
     for ep, (ret, length, info, actions) in zip(plan, rolled, strict=True):
         record = episode_record(
@@ -177,7 +184,18 @@ def evaluate(
     return records
 
 
-_Rolled = tuple[float, int, dict[str, Any], list[Any]]  # return, length, last info, actions
+Rolled = tuple[float, int, dict[str, Any], list[Any]]
+"""One episode's return, length, last info and actions."""
+_Rolled = Rolled
+
+
+def rollouts(
+    env_id: str, plan: list[EvalEpisode], policy: Any, card: TaskCard, *, progress: bool, policy_id: str
+) -> list[Rolled]:
+    """The plan's episodes with ``policy``: side by side for a batched policy, else one by one."""
+    if getattr(policy, "batched", False):
+        return _run_lockstep(env_id, plan, policy, card, progress=progress, policy_id=policy_id)
+    return _run_one_by_one(env_id, plan, policy, card, progress=progress, policy_id=policy_id)
 
 
 def _options(card: TaskCard, ep: EvalEpisode) -> dict[str, Any] | None:
