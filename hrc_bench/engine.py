@@ -240,6 +240,9 @@ def connect(address: str | None, workers: int | None) -> tuple[str, str]:
     """
     if address is None:
         loopback_only()
+        # Ray runs its workers at niceness 15; the plan's jobs are the work, not a background
+        # chore: at 0 they share the machine as the runner's subprocesses always did.
+        os.environ.setdefault("RAY_worker_niceness", "0")
     import ray
 
     if ray.is_initialized():

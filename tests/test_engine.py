@@ -150,9 +150,10 @@ def test_workers_and_an_address_are_one_or_the_other(tmp_path):
 
 
 @pytest.fixture
-def cluster():
+def cluster(monkeypatch):
     """A head with no CPUs and two worker nodes of one CPU each, all on 127.0.0.1."""
     loopback_only()
+    monkeypatch.setenv("RAY_worker_niceness", "0")  # as a local instance's jobs (Ray's default is 15)
     import ray
     from ray.cluster_utils import Cluster
 
