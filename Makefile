@@ -35,13 +35,14 @@ full: setup
 	$(BIN)/python baselines/run_all.py --budget full --publish
 	$(BIN)/hrc-bench leaderboard build --print
 
-# The tests spread over the cores (pytest-xdist); the speed benchmarks then run alone, as they
+# The tests spread over the cores (pytest-xdist; worksteal: an idle process takes tests queued
+# for a busy one, so the long tests do not pile up at the end); the benchmarks then run alone, as they
 # time the machine. `JOBS=0 make test` runs the tests in this one process.
 # The leaderboard page's browser tests need headless Chromium: .ci/browser installs it (Debian's
 # package, as root or with sudo) or says in one line why those 3 tests will skip.
 test: setup
 	bash .ci/browser
-	$(BIN)/python -m pytest -n $(JOBS) --ignore=tests/benchmarks --durations=15
+	$(BIN)/python -m pytest -n $(JOBS) --dist worksteal --ignore=tests/benchmarks --durations=15
 	$(BIN)/python -m pytest tests/benchmarks
 
 docs: setup
