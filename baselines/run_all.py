@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 from hrc_bench.cli import parse_seeds
-from hrc_bench.engine import Job, JobError, run_plan, summary_table
+from hrc_bench.engine import Job, JobError, plan_listing, run_plan, summary_table
 from hrc_bench.sweep import per_seed
 
 LETTER = "HRC/LetterAssembly-v0"
@@ -311,9 +311,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.only:
             jobs = select(jobs, args.only)
         if args.list:
-            for job in jobs:
-                after = f"  (after {', '.join(job.after)})" if job.after else ""
-                print(f"{job.name}: {' '.join(job.argv)}{after}")
+            print(plan_listing(jobs))
             return 0
         if args.address is not None and args.jobs is not None:
             raise JobError("--jobs sizes a local Ray instance; a cluster (--address) has its own CPUs")

@@ -428,7 +428,7 @@ def cmd_score(args: argparse.Namespace) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from hrc_bench.engine import run_plan, summary_table
+    from hrc_bench.engine import plan_listing, run_plan, summary_table
     from hrc_bench.sweep import grid_jobs, load_grid
 
     grid = load_grid(
@@ -440,9 +440,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     )
     jobs = grid_jobs(grid, args.out)
     if args.list:
-        for job in jobs:
-            after = f"  (after {', '.join(job.after)})" if job.after else ""
-            print(f"{job.name}: {' '.join(job.argv)}{after}")
+        print(plan_listing(jobs))
         return 0
     if args.address is not None and args.jobs is not None:
         raise UsageError("--jobs sizes a local Ray instance; a cluster (--address) has its own CPUs")

@@ -45,6 +45,7 @@ __all__ = [
     "JobError",
     "JobResult",
     "check_plan",
+    "plan_listing",
     "run_plan",
     "split",
     "spread",
@@ -445,6 +446,14 @@ def split(items: Sequence[Any], parts: int) -> list[list[Any]]:
         out.append(list(items[start:end]))
         start = end
     return out
+
+
+def plan_listing(jobs: Sequence[Job]) -> str:
+    """One line per job: its name, its command and what it comes after (``--list``)."""
+    return "\n".join(
+        f"{job.name}: {' '.join(job.argv)}" + (f"  (after {', '.join(job.after)})" if job.after else "")
+        for job in jobs
+    )
 
 
 def summary_table(results: Mapping[str, JobResult]) -> str:
