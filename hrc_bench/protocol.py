@@ -186,7 +186,6 @@ def evaluate(
 
 Rolled = tuple[float, int, dict[str, Any], list[Any]]
 """One episode's return, length, last info and actions."""
-_Rolled = Rolled
 
 
 def rollouts(
@@ -204,7 +203,7 @@ def _options(card: TaskCard, ep: EvalEpisode) -> dict[str, Any] | None:
 
 def _run_one_by_one(
     env_id: str, plan: list[EvalEpisode], policy: Any, card: TaskCard, *, progress: bool, policy_id: str
-) -> list[_Rolled]:
+) -> list[Rolled]:
     envs: dict[str, gym.Env] = {}
     rolled = []
     for ep in tqdm(plan, desc=f"evaluate {policy_id}", disable=not progress, unit="ep"):
@@ -219,7 +218,7 @@ def _run_one_by_one(
 
 def _run_lockstep(
     env_id: str, plan: list[EvalEpisode], policy: Any, card: TaskCard, *, progress: bool, policy_id: str
-) -> list[_Rolled]:
+) -> list[Rolled]:
     """All episodes of the plan side by side, one env each; the policy acts on all at once.
 
     For a policy with ``batched = True``: ``policy.act_batch(observations)`` maps a stacked
