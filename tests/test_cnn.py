@@ -165,21 +165,6 @@ def test_the_policy_on_a_batch_acts_as_on_each_image():
     assert batch.tolist() == [int(policy(image)) for image in images]
 
 
-def test_learns_at_the_smoke_budget():
-    """On D1 at the card's smoke budget the loss falls well below what the label frequencies alone give."""
-    budget = load_card(SMALL).budget("smoke")
-    d1, d3 = sd.record(SMALL, "D1"), sd.record(SMALL, "D3")
-    config = CNNConfig(epochs=budget["epochs"], validate_every=budget["validate_every"])
-    model, history = train(d1.images, d1.labels, d3.images, d3.labels, 5, config)
-    prior = np.bincount(d1.labels, minlength=5) / len(d1.labels)
-    entropy = -float(np.sum(prior[prior > 0] * np.log(prior[prior > 0])))  # the loss of guessing by frequency
-    assert history["history"][-1]["loss"] < 0.85 * entropy
-    assert history["best_val"] >= float(np.mean(d3.labels == 0))
-    env = gym.make(SMALL)
-    obs, _ = env.reset(seed=0)
-    assert env.action_space.contains(CNNPolicy(model)(obs))
-
-
 def _script():
     sys.path.insert(0, str(ROOT / "baselines"))
     try:
@@ -213,10 +198,12 @@ def test_baseline_script_rejects_a_bad_thread_count(capsys):
 @pytest.mark.expensive
 def test_baseline_script_at_smoke_budget(tmp_path, capsys, monkeypatch):
     """The CI run: train on D1 at the smoke budget and evaluate in closed loop --train-only (the run
-    folder, no results file); then again without it: the seed reused, accuracy reported, results written."""
+    folder, no results file); it learns: the loss falls well below what the label frequencies alone
+    give, and validation beats always answering the commonest label. Then again without it: the seed
+    reused, accuracy reported, results written."""
     from hrc_bench.leaderboard import load_results
 
-    sd.build(SMALL)
+    sd.build(SMALL, ["D1", "D3", "D4"])  # the split the script uses by default (D2 is not read)
     monkeypatch.setenv("HRC_BENCH_RAY_NODE_ID", "node-2")
     out = tmp_path / "runs"
     base = out / "cnn" / "station_assist_small" / "d1" / "smoke"
@@ -229,6 +216,16 @@ def test_baseline_script_at_smoke_budget(tmp_path, capsys, monkeypatch):
     assert not (out / "submissions").exists() and (base / "seed0" / "eval.json").exists()
     config = json.loads((base / "seed0" / "config.json").read_text())
     assert config["node"] == {"host": socket.gethostname(), "ray_node_id": "node-2"}
+    assert config["budget_values"] == dict(load_card(SMALL).budget("smoke").values)
+    trained = json.loads((base / "seed0" / "eval.json").read_text())
+    d1, d3 = sd.load(SMALL, "D1"), sd.load(SMALL, "D3")
+    prior = np.bincount(d1.labels, minlength=5) / len(d1.labels)
+    entropy = -float(np.sum(prior[prior > 0] * np.log(prior[prior > 0])))  # the loss of guessing by frequency
+    assert trained["history"][-1]["loss"] < 0.85 * entropy
+    assert trained["history"][-1]["best_val"] >= float(np.mean(d3.labels == 0))
+    env = gym.make(SMALL)
+    obs, _ = env.reset(seed=0)
+    assert env.action_space.contains(CNNPolicy(load_model(base / "seed0" / "model.pt"))(obs))
     assert _run_script([*args, "--no-progress"]) == 0
     printed, err = capsys.readouterr()
     assert f"cnn d1 seed 0: finished earlier, reusing its results ({base / 'seed0' / 'eval.json'})" in err
