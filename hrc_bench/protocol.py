@@ -88,13 +88,38 @@ def conditions(card: TaskCard) -> tuple[Any, ...]:
 
 
 def sb3_policy(model: Any) -> Callable[[Any], Any]:
-    """Adapt a stable-baselines3 model to ``policy(obs) -> action`` (deterministic)."""
+    """Adapt a stable-baselines3 model to ``policy(obs) -> action``: ``model.predict(obs,
+    deterministic=True)``'s action, computed the same way (:func:`sb3_predict`) at less cost."""
 
     def act(obs: Any) -> Any:
-        action, _ = model.predict(obs, deterministic=True)
-        return action
+        return sb3_predict(model.policy, obs)
 
     return act
+
+
+def sb3_predict(policy: Any, obs: Any) -> Any:
+    """SB3's ``BasePolicy.predict(obs, deterministic=True)``, action only, without its per-call cost.
+
+    SB3 puts the policy in evaluation mode on every call, walking all its modules (a third of the
+    time of a small policy's step on one core); here it is done only when the policy is in training
+    mode, as it is after a ``learn`` in between. The rest is SB3's own steps, so the action is the
+    same, to the bit (``tests/test_protocol.py`` compares them for DQN, SAC, TD3 and TQC).
+    """
+    import torch
+    from gymnasium import spaces
+
+    if policy.training:
+        policy.set_training_mode(False)
+    tensor, vectorized = policy.obs_to_tensor(obs)
+    with torch.no_grad():
+        actions = policy._predict(tensor, deterministic=True)
+    actions = actions.cpu().numpy().reshape((-1, *policy.action_space.shape))
+    if isinstance(policy.action_space, spaces.Box):
+        if policy.squash_output:
+            actions = policy.unscale_action(actions)
+        else:
+            actions = np.clip(actions, policy.action_space.low, policy.action_space.high)
+    return actions if vectorized else actions.squeeze(axis=0)
 
 
 @dataclass

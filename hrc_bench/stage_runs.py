@@ -49,7 +49,7 @@ import numpy as np
 from hrc_bench import run_log
 from hrc_bench.cards import TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_json
-from hrc_bench.protocol import _git_commit, evaluate, results_file, sb3_policy
+from hrc_bench.protocol import _git_commit, evaluate, results_file, sb3_policy, sb3_predict
 from hrc_bench.runs import load_hyperparams, save_checkpoint
 
 QUALITY = ("very good", "good", "bad", "very bad")
@@ -86,7 +86,7 @@ def validate(model: Any, env: gym.Env, watch: bool = False) -> dict[str, Any]:
         watcher.observe(u.robot_pose(), u.remaining_boxes())  # type: ignore[attr-defined]
         seen: set[str] = set()
         while True:
-            action, _ = model.predict(obs, deterministic=True)
+            action = sb3_predict(model.policy, obs)
             if watch and watcher.act(u.robot_pose(), u.remaining_boxes(), u.last_observation) is not None:  # type: ignore[attr-defined]
                 seen.add(watcher.problem)
                 watcher._release()  # it only watches: note the problem, let the policy go on

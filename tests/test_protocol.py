@@ -6,6 +6,7 @@ import json
 
 import gymnasium
 import numpy as np
+import pytest
 
 import hrc_bench
 from hrc_bench import protocol
@@ -144,3 +145,35 @@ def test_results_name_the_commit_and_say_when_the_tree_differs_from_it(tmp_path)
     assert protocol._git_commit(tmp_path) == head  # a published results file does not count
     (tmp_path / "a.py").write_text("x = 2\n")
     assert protocol._git_commit(tmp_path) == f"{head}-dirty"
+
+
+@pytest.mark.parametrize("algo", ["dqn", "sac", "td3", "tqc"])
+def test_the_sb3_adapter_acts_as_predict_to_the_bit_and_leaves_the_policy_in_eval_mode(algo):
+    """``sb3_policy``'s action is ``model.predict(obs, deterministic=True)``'s, for a single and a batch
+    of observations, Box and Discrete actions, flat and dict (goal) observations, and after training."""
+    from sb3_contrib import TQC
+    from stable_baselines3 import DQN, SAC, TD3
+
+    env = {
+        "dqn": lambda: gymnasium.make("CartPole-v1"),
+        "sac": lambda: gymnasium.make("Pendulum-v1"),
+        "td3": lambda: gymnasium.make("Pendulum-v1"),
+        "tqc": lambda: gymnasium.make("HRC/TeleopAssist-v0", control="agent"),
+    }[algo]()
+    cls = {"dqn": DQN, "sac": SAC, "td3": TD3, "tqc": TQC}[algo]
+    policy = "MultiInputPolicy" if algo == "tqc" else "MlpPolicy"
+    model = cls(policy, env, policy_kwargs={"net_arch": [16, 16]}, seed=3, device="cpu")
+    act = protocol.sb3_policy(model)
+    space = env.observation_space
+    space.seed(5)
+    for _ in range(20):
+        model.policy.set_training_mode(True)  # as a learn() in between leaves it
+        obs = space.sample()
+        ours = act(obs)
+        assert not model.policy.training
+        theirs, _ = model.predict(obs, deterministic=True)
+        assert isinstance(ours, np.ndarray) and ours.dtype == theirs.dtype and ours.shape == theirs.shape
+        assert np.array_equal(ours, theirs)
+    batch = [space.sample() for _ in range(4)]
+    stacked = {k: np.stack([b[k] for b in batch]) for k in batch[0]} if algo == "tqc" else np.stack(batch)
+    assert np.array_equal(act(stacked), model.predict(stacked, deterministic=True)[0])
