@@ -88,7 +88,8 @@ Policy = Callable[[np.ndarray], np.ndarray]
 def placing(obs: np.ndarray) -> bool:
     """The block is picked: the desired object position (13-15) has switched to the target (10-12)."""
     o = np.asarray(obs)
-    return bool(np.allclose(o[13:16], o[10:13], rtol=0.0, atol=1e-6))
+    # np.allclose(rtol=0, atol=1e-6) at a tenth of its cost (it is asked on every step of the chain)
+    return bool(np.all(np.abs(o[13:16] - o[10:13]) <= 1e-6))
 
 
 class ChainedPolicy:
