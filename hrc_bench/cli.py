@@ -559,7 +559,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--address",
         default=None,
         help="spread the episodes over this Ray cluster (HOST:PORT, auto; local: a local instance); "
-        "the records are those of a run in this process",
+        "the records are those of a run in this process for a policy whose actions depend only on its "
+        "episode (its reset(seed) and observations): each part loads the policy afresh, so one that "
+        "carries state from episode to episode gives other records",
     )
     p.add_argument(
         "--policy",
