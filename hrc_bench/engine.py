@@ -27,6 +27,7 @@ from __future__ import annotations
 import os
 import secrets
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -234,13 +235,29 @@ def loopback_only() -> None:
     os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
 
 
+def unreachable(address: str, timeout: float = 5.0) -> str | None:
+    """Why a ``HOST:PORT`` Ray address does not answer (a TCP connection to it fails), else None.
+
+    Other forms (``auto``, ``ray://...``) are left to Ray, which says so at once.
+    """
+    host, sep, port = address.rpartition(":")
+    if not sep or "://" in address or not port.isdigit():
+        return None
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            return None
+    except OSError as e:
+        return e.strerror or type(e).__name__
+
+
 def connect(address: str | None, workers: int | None) -> tuple[str, str]:
     """Start (``address`` None) or join a Ray instance: (its address, "started", "joined" or "in use").
 
     "in use": this process was already connected (``ray.init`` before), and stays so.
     """
+    if address is None or address.rpartition(":")[0] in ("127.0.0.1", "localhost"):
+        loopback_only()  # else Ray turns 127.0.0.1 into the interface address
     if address is None:
-        loopback_only()
         # Ray runs its workers at niceness 15; the plan's jobs are the work, not a background
         # chore: at 0 they share the machine as the runner's subprocesses always did.
         os.environ.setdefault("RAY_worker_niceness", "0")
@@ -261,6 +278,12 @@ def connect(address: str | None, workers: int | None) -> tuple[str, str]:
             **quiet,  # type: ignore[arg-type]
         )
         return str(info.address_info["gcs_address"]), "started"  # type: ignore[attr-defined]
+    why = unreachable(address)
+    if why:  # Ray itself would retry for minutes, printing warnings
+        raise JobError(
+            f"cannot reach a Ray cluster at {address!r} ({why}); start one with `ray start --head`, "
+            "or give the address `ray status` prints on its head node"
+        )
     try:
         info = ray.init(address=address, **quiet)  # type: ignore[arg-type]
     except (ConnectionError, ValueError, RuntimeError) as e:

@@ -103,3 +103,20 @@ def test_the_address_and_the_local_size_are_one_or_the_other(capsys):
     run_all = _run_all()
     assert run_all.main(["--address", "127.0.0.1:1", "--jobs", "2", "--only", "anchors-letter"]) == 2
     assert "--jobs sizes a local Ray instance" in capsys.readouterr().err
+
+
+def test_an_address_where_no_cluster_answers_is_one_line_at_once(tmp_path, capsys):
+    """Not Ray's minutes of retries and warnings: the address is tried first, and nothing runs."""
+    import socket
+
+    with socket.socket() as s:  # a loopback port nothing listens on once closed
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    run_all = _run_all()
+    out = tmp_path / "runs"
+    argv = ["--address", f"127.0.0.1:{port}", "--only", "anchors-letter", "--out", str(out), "--no-progress"]
+    assert run_all.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"cannot reach a Ray cluster at '127.0.0.1:{port}' (" in err
+    assert "ray start --head" in err
+    assert not (out / "submissions").exists()
