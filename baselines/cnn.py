@@ -88,7 +88,7 @@ def train_seed(
 
     from hrc_bench.algos.cnn import CNNConfig, CNNPolicy, save_model, train
     from hrc_bench.io import atomic_write_json
-    from hrc_bench.protocol import _git_commit, evaluate
+    from hrc_bench.protocol import evaluate, git_commit
 
     label = f"cnn {tag} seed {seed}"
     done = run_dir / "eval.json"
@@ -116,7 +116,7 @@ def train_seed(
             "split": split,
             "hyperparameters": hp,
             "command": " ".join([Path(sys.executable).name, *sys.argv]),
-            "commit": _git_commit(),
+            "commit": git_commit(),
             "node": run_log.node(),
         },
     )

@@ -333,7 +333,7 @@ def run_seed(
     from hrc_bench import cobot_datasets
     from hrc_bench.cards import load_card
     from hrc_bench.io import atomic_write_json
-    from hrc_bench.protocol import _git_commit, evaluate
+    from hrc_bench.protocol import evaluate, git_commit
     from hrc_bench.runs import load_hyperparams
 
     done_file = run_dir / "eval.json"
@@ -355,7 +355,7 @@ def run_seed(
         "cql": algo == "cql_sac",
         "datasets": {phase: {"id": d.id, "card": cobot_datasets.card_of(d)} for phase, d in datasets.items()},
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
-        "commit": _git_commit(),
+        "commit": git_commit(),
         "node": run_log.node(),
     }
     atomic_write_json(run_dir / "config.json", config)

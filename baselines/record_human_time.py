@@ -29,7 +29,7 @@ from typing import Any
 from hrc_bench.cards import load_card
 from hrc_bench.io import atomic_write_json
 from hrc_bench.leaderboard import ResultsError, load_results
-from hrc_bench.protocol import _git_commit
+from hrc_bench.protocol import git_commit
 
 
 def card_minutes(data: dict[str, Any]) -> tuple[float | None, str]:
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         training["human_minutes"] = minutes
         training["human_minutes_recorded"] = {
             "by": "baselines/record_human_time.py (the task card's [protocol.human_minutes])",
-            "commit": _git_commit(),
+            "commit": git_commit(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
         atomic_write_json(path, data)

@@ -83,7 +83,7 @@ def _same(old: dict[str, Any], new: dict[str, Any]) -> str | None:
 def reevaluate(path: Path, runs: Path) -> Path:
     from hrc_bench.cards import load_card
     from hrc_bench.io import atomic_write_json
-    from hrc_bench.protocol import _git_commit, evaluate
+    from hrc_bench.protocol import evaluate, git_commit
     from hrc_bench.submissions import read
 
     results = read(path)
@@ -113,7 +113,7 @@ def reevaluate(path: Path, runs: Path) -> Path:
     data["records"] = new_records
     data.setdefault("training", {})["reevaluated"] = {
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
-        "commit": _git_commit(),
+        "commit": git_commit(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "wall_time_s": round(time.perf_counter() - start, 3),
         "note": "records re-evaluated from the saved models; every published field reproduced, action logs added",

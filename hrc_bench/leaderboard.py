@@ -33,8 +33,8 @@ from hrc_bench.io import atomic_write_text
 from hrc_bench.scoring import (
     REQUIRED_KEYS,
     Summary,
-    _numeric_column,
     anchors,
+    numeric_column,
     render_table,
     summarize,
     table_rows,
@@ -780,7 +780,7 @@ def _html_table(
     prefix = _relative(submissions_dir, out_dir)
     links = [f"{prefix}/{s.source}" if prefix else None for s in summaries]
     cells = list(zip(*rows, strict=True)) if rows else []
-    numeric = [bool(rows) and _numeric_column(c) for c in cells] or None
+    numeric = [bool(rows) and numeric_column(c) for c in cells] or None
     return Table(title, [*header, "submission"], rows, numeric=numeric, links=links)
 
 
@@ -880,7 +880,7 @@ def build_leaderboard(
                 "Across partners",
                 header,
                 cross,
-                numeric=[bool(cross) and _numeric_column(c) for c in zip(*cross, strict=True)] or None,
+                numeric=[bool(cross) and numeric_column(c) for c in zip(*cross, strict=True)] or None,
                 note=CROSS_NOTE,
             ),
         ]
@@ -925,7 +925,7 @@ def build_leaderboard(
                     "Suite-wide score",
                     s_header,
                     s_rows,
-                    numeric=[_numeric_column(c) for c in zip(*s_rows, strict=True)] if s_rows else None,
+                    numeric=[numeric_column(c) for c in zip(*s_rows, strict=True)] if s_rows else None,
                 ),
                 Table("Probability of improvement, P(row > column)", p_header, p_rows),
             ],

@@ -323,7 +323,7 @@ def action_log(actions: list[Any]) -> dict[str, Any]:
     return {"actions": [a.tolist() for a in arrays], "action_dtype": str(arrays[0].dtype)}
 
 
-def _git_commit(cwd: str | Path | None = None) -> str | None:
+def git_commit(cwd: str | Path | None = None) -> str | None:
     """The checkout's commit (of this package's by default), with ``-dirty`` when tracked files differ from it.
 
     The published results under ``leaderboards/`` do not count: publishing one file must not mark the next.
@@ -396,7 +396,7 @@ def results_file(
             "train_seeds": list(train_seeds),
             "hyperparameters": hyperparameters or {},
             "packages": package_versions(),
-            "commit": _git_commit(),
+            "commit": git_commit(),
             "command": " ".join(sys.argv),
             "hardware": f"{platform.machine()} {platform.processor() or ''} ".strip() + f", {_cpus()} CPUs",
             "wall_time_s": None if wall_time_s is None else round(wall_time_s, 3),

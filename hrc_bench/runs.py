@@ -38,7 +38,7 @@ import numpy as np
 from hrc_bench import run_log
 from hrc_bench.cards import TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_json
-from hrc_bench.protocol import _git_commit, evaluate, results_file, run_episode, sb3_policy
+from hrc_bench.protocol import evaluate, git_commit, results_file, run_episode, sb3_policy
 
 ALGOS = {
     "dqfd": "DQfD (demonstrations, pre-training, n-step, margin loss)",
@@ -178,7 +178,7 @@ def train_seed(
         "human": human,
         "hyperparameters": hp,
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
-        "commit": _git_commit(),
+        "commit": git_commit(),
         "node": run_log.node(),
     }
     atomic_write_json(run_dir / "config.json", config)

@@ -223,8 +223,9 @@ def anchors(card: TaskCard | None, task: str | None = None) -> tuple[float, floa
     return None if random == expert else (float(random), float(expert))
 
 
-def _is_metric(value: Any) -> bool:
-    # bool is an int, so success-like metrics average to rates; numpy scalars count too
+def is_metric(value: Any) -> bool:
+    """Whether a record's value is a finite number: a bool is an int, so success-like metrics average
+    to rates; numpy scalars count too."""
     return isinstance(value, numbers.Real | np.bool_) and math.isfinite(value)
 
 
@@ -233,11 +234,12 @@ def _secondary_names(records: Sequence[Mapping[str, Any]], card: TaskCard | None
         names = list(card.secondary_metrics)
     else:  # the task metrics of the records, then length
         names = [k for k in records[0] if k not in REQUIRED_KEYS] + ["length"]
-    return [n for n in names if n not in ("success", primary) and all(_is_metric(r.get(n)) for r in records)]
+    return [n for n in names if n not in ("success", primary) and all(is_metric(r.get(n)) for r in records)]
 
 
-def _run_key(record: Mapping[str, Any]) -> tuple[str, str, int]:
-    # An untrained policy has no train seed: each eval seed is an independent run of it.
+def run_key(record: Mapping[str, Any]) -> tuple[str, str, int]:
+    """The run a record belongs to: its policy and train seed; an untrained policy has no train
+    seed, so each eval seed is an independent run of it."""
     if record["train_seed"] is None:
         return (record["policy"], "eval_seed", record["eval_seed"])
     return (record["policy"], "train_seed", record["train_seed"])
@@ -252,11 +254,11 @@ def _summarize_group(
 ) -> Summary:
     primary = card.primary_metric if card is not None else "return"
     for i, r in enumerate(records):
-        if not _is_metric(r.get(primary)):
+        if not is_metric(r.get(primary)):
             raise ValueError(f"record {i} of group {dict(group)} has no numeric primary metric {primary!r}")
     runs: dict[tuple[str, str, int], list[Mapping[str, Any]]] = {}
     for r in records:
-        runs.setdefault(_run_key(r), []).append(r)
+        runs.setdefault(run_key(r), []).append(r)
     run_records = [runs[k] for k in sorted(runs)]
 
     def per_run(metric: str) -> np.ndarray:
@@ -377,7 +379,7 @@ def table_rows(summaries: Sequence[Summary]) -> tuple[list[str], list[list[str]]
     return header, rows
 
 
-def _numeric_column(cells: Sequence[str]) -> bool:
+def numeric_column(cells: Sequence[str]) -> bool:
     """Whether a column holds numbers ("-" where missing), so a markdown table right-aligns it."""
 
     def number(cell: str) -> bool:
@@ -413,7 +415,7 @@ def render_table(header: list[str], rows: list[list[str]], markdown: bool = True
             return "| " + " | ".join(map(md_cell, cells)) + " |"
 
         columns = list(zip(*rows, strict=True)) if rows else [() for _ in header]
-        rule = "|" + "|".join("---:" if _numeric_column(c) else "---" for c in columns) + "|"
+        rule = "|" + "|".join("---:" if numeric_column(c) else "---" for c in columns) + "|"
         return "\n".join([line(header), rule, *(line(r) for r in rows)])
     widths = [max(len(c) for c in column) for column in zip(header, *rows, strict=True)]
     return "\n".join(

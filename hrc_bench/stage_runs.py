@@ -49,7 +49,7 @@ import numpy as np
 from hrc_bench import run_log
 from hrc_bench.cards import TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_json
-from hrc_bench.protocol import _git_commit, evaluate, results_file, sb3_policy, sb3_predict
+from hrc_bench.protocol import evaluate, git_commit, results_file, sb3_policy, sb3_predict
 from hrc_bench.runs import load_hyperparams, save_checkpoint
 
 QUALITY = ("very good", "good", "bad", "very bad")
@@ -165,7 +165,7 @@ def _write_config(
             **extra,
             "hyperparameters": hp,
             "command": " ".join([Path(sys.executable).name, *sys.argv]),
-            "commit": _git_commit(),
+            "commit": git_commit(),
             "node": run_log.node(),
         },
     )
@@ -465,7 +465,7 @@ def run_setup_i(
     start = time.perf_counter()
     atomic_write_json(
         base / "config.json",
-        {"command": " ".join(sys.argv), "commit": _git_commit(), "budget": values, "node": run_log.node()},
+        {"command": " ".join(sys.argv), "commit": git_commit(), "budget": values, "node": run_log.node()},
     )
     reused = {s for s in seeds if (base / f"run{s}" / "setup_i" / "summary.json").exists()}
     if not write_results:  # the inspection is the results file's (recomputed whenever it is written)

@@ -27,15 +27,15 @@ import numpy as np
 from hrc_bench.cards import TABLE_ORDER
 from hrc_bench.io import atomic_write_bytes
 from hrc_bench.scoring import (
-    _is_metric,
-    _run_key,
     anchors,
     iqm,
+    is_metric,
     mean,
     normalized,
     performance_profile,
     probability_of_improvement,
     render_table,
+    run_key,
 )
 
 if TYPE_CHECKING:
@@ -80,7 +80,7 @@ def _runs(records: Sequence[Mapping[str, Any]], policy: str | None = None) -> li
     runs: dict[tuple[str, str, int], list[Mapping[str, Any]]] = {}
     for r in records:
         if policy is None or r["policy"] == policy:
-            runs.setdefault(_run_key(r), []).append(r)
+            runs.setdefault(run_key(r), []).append(r)
     return [runs[k] for k in sorted(runs)]
 
 
@@ -104,7 +104,7 @@ def run_scores(results: Results, card: TaskCard, policy: str | None = None) -> n
         raise ValueError(f"{results.path} holds policies {policies}; pass policy= to score one of them")
     primary = card.primary_metric
     for i, r in enumerate(results.records):
-        if not _is_metric(r.get(primary)):
+        if not is_metric(r.get(primary)):
             raise ValueError(f"{results.path}: records[{i}] has no numeric primary metric {primary!r}")
     return np.asarray(normalized(_run_means(_runs(results.records, policy), primary), *span), dtype=float)
 
@@ -430,7 +430,7 @@ def cross_partner(files: Sequence[Results], card: TaskCard) -> tuple[list[str], 
     humans = list(card.evaluation_humans(task))
     humans += sorted({r["human"] for f in files for r in f.records} - set(humans))
     metrics = [
-        m for m in human_metrics(card) if any(all(_is_metric(r.get(m)) for r in f.records) for f in files)
+        m for m in human_metrics(card) if any(all(is_metric(r.get(m)) for r in f.records) for f in files)
     ]
     primary = card.primary_metric
     rows: list[tuple[float, list[str]]] = []
@@ -456,7 +456,7 @@ def cross_partner(files: Sequence[Results], card: TaskCard) -> tuple[list[str], 
             runs = _runs(records)
 
             def over_runs(metric: str, runs: list[list[Mapping[str, Any]]] = runs) -> str:
-                if not all(_is_metric(r.get(metric)) for rs in runs for r in rs):
+                if not all(is_metric(r.get(metric)) for rs in runs for r in rs):
                     return "-"
                 return _fmt(float(np.mean(_run_means(runs, metric))))
 

@@ -62,11 +62,11 @@ from hrc_bench.cards import CardError, TaskCard, load_card, slug
 from hrc_bench.dtw import training_score
 from hrc_bench.io import atomic_write_json, atomic_write_text
 from hrc_bench.protocol import (
-    _git_commit,
     action_log,
     episode_record,
     episodes,
     eval_humans,
+    git_commit,
     logged,
     results_file,
     sb3_policy,
@@ -344,7 +344,7 @@ def train(
             "buffer_size": buffer_size(hp, env, steps, demos),
             "demonstrations": demos,
             "command": " ".join([Path(sys.executable).name, *sys.argv]),
-            "commit": _git_commit(),
+            "commit": git_commit(),
             "node": run_log.node(),
         },
     )

@@ -128,7 +128,7 @@ def test_results_name_the_commit_and_say_when_the_tree_differs_from_it(tmp_path)
     def git(*args):
         subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
 
-    assert protocol._git_commit(tmp_path) is None  # not a checkout
+    assert protocol.git_commit(tmp_path) is None  # not a checkout
     git("init", "-q")
     (tmp_path / "a.py").write_text("x = 1\n")
     git("add", "a.py")
@@ -136,15 +136,15 @@ def test_results_name_the_commit_and_say_when_the_tree_differs_from_it(tmp_path)
     head = subprocess.run(
         ["git", "rev-parse", "HEAD"], cwd=tmp_path, capture_output=True, text=True, check=True
     ).stdout.strip()
-    assert protocol._git_commit(tmp_path) == head
+    assert protocol.git_commit(tmp_path) == head
     (tmp_path / "untracked.txt").write_text("runs and logs do not count\n")
-    assert protocol._git_commit(tmp_path) == head
+    assert protocol.git_commit(tmp_path) == head
     (tmp_path / "leaderboards").mkdir()
     (tmp_path / "leaderboards" / "r.json").write_text("{}\n")
     git("add", "leaderboards/r.json")
-    assert protocol._git_commit(tmp_path) == head  # a published results file does not count
+    assert protocol.git_commit(tmp_path) == head  # a published results file does not count
     (tmp_path / "a.py").write_text("x = 2\n")
-    assert protocol._git_commit(tmp_path) == f"{head}-dirty"
+    assert protocol.git_commit(tmp_path) == f"{head}-dirty"
 
 
 @pytest.mark.parametrize("algo", ["dqn", "sac", "td3", "tqc"])
