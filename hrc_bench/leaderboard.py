@@ -31,6 +31,7 @@ import numpy as np
 from hrc_bench.cards import BUDGET_TIERS, TABLE_ORDER, CardError, TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_text
 from hrc_bench.scoring import (
+    N_RESAMPLES,
     REQUIRED_KEYS,
     Summary,
     anchors,
@@ -44,7 +45,6 @@ from hrc_bench.suite import SMOKE_NOTE, generated_comment
 SCHEMA = "hrc-bench/results/1"
 BUDGETS = (*BUDGET_TIERS, "none")
 """A results file's ``meta.budget``: a card's tier, or ``none`` for a policy that is not trained."""
-N_RESAMPLES = 2000
 BOOTSTRAP_SEED = 0
 MAX_STRING_METRIC = 64
 """Longest string a task metric may hold (e.g. a product word); longer ones belong in ``training``."""

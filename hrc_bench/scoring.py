@@ -39,6 +39,9 @@ REQUIRED_KEYS: tuple[str, ...] = (
 )
 """Keys every episode record has; any other key is a task metric."""
 
+N_RESAMPLES = 2000
+"""Bootstrap resamples of every confidence interval the project reports (tables, comparisons, suite)."""
+
 Statistic = Callable[[np.ndarray], Any]
 """A function of a ``(n_runs, n_tasks)`` score matrix to a float, e.g. :func:`iqm` or :func:`mean`."""
 
@@ -85,7 +88,7 @@ def _as_matrix(scores: np.ndarray) -> np.ndarray:
 def stratified_bootstrap_ci(
     scores: np.ndarray,
     statistic: Statistic,
-    n_resamples: int = 2000,
+    n_resamples: int = N_RESAMPLES,
     confidence: float = 0.95,
     seed: int = 0,
     *,
@@ -122,7 +125,10 @@ def stratified_bootstrap_ci(
 
 
 def paired_difference(
-    a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray, n_resamples: int = 2000, seed: int = 0
+    a: Sequence[float] | np.ndarray,
+    b: Sequence[float] | np.ndarray,
+    n_resamples: int = N_RESAMPLES,
+    seed: int = 0,
 ) -> dict[str, Any]:
     """Mean of the paired differences ``a - b`` (one pair per run), its 95% bootstrap CI, and relative change.
 
@@ -299,7 +305,7 @@ def summarize(
     records: Iterable[Mapping[str, Any]],
     card: TaskCard | None = None,
     group_by: Sequence[str] = ("policy",),
-    n_resamples: int = 2000,
+    n_resamples: int = N_RESAMPLES,
     seed: int = 0,
 ) -> list[Summary]:
     """One :class:`Summary` per distinct value of the ``group_by`` keys, in sorted group order.

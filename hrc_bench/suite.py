@@ -27,6 +27,7 @@ import numpy as np
 from hrc_bench.cards import TABLE_ORDER
 from hrc_bench.io import atomic_write_bytes
 from hrc_bench.scoring import (
+    N_RESAMPLES,
     anchors,
     iqm,
     is_metric,
@@ -195,7 +196,12 @@ class SuiteRow:
 
 
 def suite_row(
-    entry: str, budget: str, scores: Scores, all_tasks: Sequence[str], n_resamples: int = 2000, seed: int = 0
+    entry: str,
+    budget: str,
+    scores: Scores,
+    all_tasks: Sequence[str],
+    n_resamples: int = N_RESAMPLES,
+    seed: int = 0,
 ) -> SuiteRow:
     """The :class:`SuiteRow` of one entry's normalised run scores; CIs by stratified bootstrap over tasks."""
     tasks = tuple(sorted(scores))
@@ -223,7 +229,7 @@ def suite_row(
 def suite_table(
     files_by_task: Mapping[str, Sequence[Results]],
     cards: Mapping[str, TaskCard],
-    n_resamples: int = 2000,
+    n_resamples: int = N_RESAMPLES,
     seed: int = 0,
 ) -> list[SuiteRow]:
     """One :class:`SuiteRow` per (entry, budget): complete rows first, then by suite IQM, highest first.
@@ -355,7 +361,7 @@ def generated_comment(source: str) -> str:
 def suite_markdown(
     rows: Sequence[SuiteRow],
     cards: Mapping[str, TaskCard],
-    n_resamples: int = 2000,
+    n_resamples: int = N_RESAMPLES,
     source: str = "leaderboards/submissions",
 ) -> str:
     """The suite page: how the score is made, which tasks it leaves out, and the suite table."""
