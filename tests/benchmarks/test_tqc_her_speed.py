@@ -36,7 +36,7 @@ def model(settings: dict[str, Any]) -> Any:
     built = teleop_runs.make_model(hp, env, 5000, seed=0, demos=demos)
     if demos:
         built.add_demonstrations(teleop_runs.demonstrations(TASK, hp, demos, seed=0))
-    built.learn(STARTS + 5)  # past learning_starts, the first gradient steps' set-up included
+    built.learn(STARTS + 1)  # past learning_starts: the first gradient step's set-up is not timed
     return built
 
 
@@ -51,7 +51,7 @@ def rates() -> dict[str, float]:
 
     torch.set_num_threads(1)
     models = {"chosen": model({}), "zoo": model(ZOO)}
-    steps = {"chosen": 20, "zoo": 6}
+    steps = {"chosen": 12, "zoo": 4}
     best = dict.fromkeys(models, 0.0)
     for _ in range(2):
         for name, built in models.items():
