@@ -1,0 +1,140 @@
+"""Ray's overhead on the main job: the engine (:mod:`hrc_bench.engine`) beside the runner it replaced.
+
+The reference is the subprocess runner the main job used before Ray (``hrc_bench/jobs.py`` until
+commit 7430dce), reduced to its scheduling: at most ``workers`` jobs at a time, each started once
+its dependencies succeeded, the costliest chain first, polled every 0.2 s. Both run the same plan
+on 2 CPUs in the same run, the engine starting and stopping its own local Ray instance (both
+counted).
+
+The plan is ``baselines/run_all.py``'s smoke plan: its 25 jobs and their dependencies, each job
+replaced by a CPU-bound loop of its planned cost scaled down (20 job-seconds in all, about 11 s on
+2 cores), so the benchmark is short. Ray's cost is nearly all fixed: starting a local instance
+(about 8 s beside two trainings, ``ray.init``'s share) and stopping it; its per-job cost is under
+0.01 s. Against a plan this short the ratio is large, hence the loose ceiling: it guards against a
+per-job cost creeping in. ``HRC_BENCH_OVERHEAD_PLAN=smoke`` runs the real commands instead
+(``make smoke``'s jobs, once each way: about 11 minutes on 2 idle cores), the measurement the
+issue's 5% is about; the figures are in the issue's note.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import hrc_bench  # noqa: F401
+from hrc_bench.engine import Job, check_plan, run_plan
+
+ROOT = Path(__file__).resolve().parents[2]
+WORKERS = 2
+SCALE_S = 20.0  # job-seconds of the scaled plan in all
+CEILING = {"scaled": 2.5, "smoke": 1.05}  # the engine's wall time over the reference's
+
+
+def reference_runner(jobs: Sequence[Job], log_dir: Path, env: dict[str, str]) -> dict[str, str]:
+    """The pre-Ray runner's scheduling; each job's status ("ok", "failed", "skipped")."""
+    priority = check_plan(jobs)
+    log_dir.mkdir(parents=True, exist_ok=True)
+    status: dict[str, str] = {}
+    running: dict[str, subprocess.Popen[bytes]] = {}
+    pending = list(jobs)
+    while pending or running:
+        for job in list(pending):
+            if any(status.get(d, "ok") != "ok" for d in job.after if d in status):
+                pending.remove(job)
+                status[job.name] = "skipped"
+        ready = sorted(
+            (j for j in pending if all(status.get(d) == "ok" for d in j.after)),
+            key=lambda j: -priority[j.name],
+        )
+        while ready and len(running) < WORKERS:
+            job = ready.pop(0)
+            pending.remove(job)
+            with (log_dir / f"{job.name}.log").open("wb") as out:
+                running[job.name] = subprocess.Popen(
+                    list(job.argv), stdout=out, stderr=subprocess.STDOUT, env={**os.environ, **env}, cwd=ROOT
+                )
+        for name, proc in list(running.items()):
+            code = proc.poll()
+            if code is not None:
+                del running[name]
+                status[name] = "ok" if code == 0 else "failed"
+        if running:
+            time.sleep(0.2)
+    return status
+
+
+def smoke_plan(out: str) -> list[Job]:
+    sys.path.insert(0, str(ROOT / "baselines"))
+    try:
+        import run_all  # baselines/run_all.py
+    finally:
+        sys.path.pop(0)
+    return run_all.plan("smoke", out, publish=False)
+
+
+def scaled(jobs: Sequence[Job]) -> list[Job]:
+    """The same plan, each job a CPU-bound loop of its cost scaled to :data:`SCALE_S` in all."""
+    total = sum(j.cost for j in jobs)
+    loop = (
+        "import sys, time\nt = time.process_time()\nwhile time.process_time() - t < float(sys.argv[1]): pass"
+    )
+    return [
+        Job(j.name, (sys.executable, "-c", loop, f"{SCALE_S * j.cost / total:.3f}"), j.after, j.cost)
+        for j in jobs
+    ]
+
+
+def measure(kind: str) -> dict[str, float]:
+    walls: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for runner in ("reference", "engine"):
+            out = Path(tmp) / runner
+            jobs = smoke_plan(str(out / "runs"))
+            if kind == "scaled":
+                jobs = scaled(jobs)
+            env = {"MINARI_DATASETS_PATH": str(out / "minari"), "OMP_NUM_THREADS": "1"}
+            start = time.perf_counter()
+            if runner == "reference":
+                status = reference_runner(jobs, out / "logs", env)
+            else:
+                cwd = os.getcwd()
+                os.chdir(ROOT)  # the jobs' relative paths, as the reference's cwd
+                try:
+                    results = run_plan(
+                        jobs,
+                        log_dir=out / "logs",
+                        workers=WORKERS,
+                        env=env,
+                        progress=False,
+                        echo=lambda s: None,
+                    )
+                finally:
+                    os.chdir(cwd)
+                status = {n: r.status for n, r in results.items()}
+            walls[runner] = time.perf_counter() - start
+            failed = sorted(n for n, s in status.items() if s != "ok")
+            assert not failed, f"{runner}: {failed} did not succeed (logs in {out / 'logs'})"
+    return {
+        "jobs": float(len(jobs)),
+        "reference_s": walls["reference"],
+        "engine_s": walls["engine"],
+        "ratio": walls["engine"] / walls["reference"],
+    }
+
+
+def test_the_engine_runs_the_smoke_plan_about_as_fast_as_the_runner_it_replaced(benchmark):
+    kind = os.environ.get("HRC_BENCH_OVERHEAD_PLAN", "scaled")
+    assert kind in CEILING, f"HRC_BENCH_OVERHEAD_PLAN must be one of {sorted(CEILING)}, got {kind!r}"
+    measured = benchmark.pedantic(measure, args=(kind,), rounds=1, iterations=1)
+    benchmark.extra_info.update(measured, plan=kind)
+    print(
+        f"\n{kind} smoke plan, {measured['jobs']:.0f} jobs on {WORKERS} CPUs: reference runner "
+        f"{measured['reference_s']:.1f} s, Ray engine {measured['engine_s']:.1f} s "
+        f"({100 * (measured['ratio'] - 1):+.1f}%)"
+    )
+    assert measured["ratio"] <= CEILING[kind]
