@@ -42,7 +42,7 @@ full: setup
 # package, as root or with sudo) or says in one line why those 3 tests will skip.
 test: setup
 	bash .ci/browser
-	$(BIN)/python -m pytest -n $(JOBS) --dist worksteal --ignore=tests/benchmarks --durations=15
+	$(BIN)/python -m pytest -n $(JOBS) --dist worksteal --ignore=tests/benchmarks --durations=30
 	$(BIN)/python -m pytest tests/benchmarks
 
 docs: setup
