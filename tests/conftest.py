@@ -54,3 +54,23 @@ def _sb3_logs(tmp_path_factory):
         os.environ.pop("SB3_LOGDIR", None)
     else:
         os.environ["SB3_LOGDIR"] = previous
+
+
+def pytest_collection_modifyitems(config, items):
+    """Spread the long tests (marked ``expensive``) over the test processes, each process's share
+    starting with its long ones: pytest-xdist's worksteal hands process k the k-th contiguous slice
+    of this order, and an idle process takes queued tests from the end of a busy one's, so no long
+    test is left to run alone at the end. Without xdist the order is unchanged."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    long = [item for item in items if item.get_closest_marker("expensive")]
+    if workers < 2 or not long:
+        return
+    short = [item for item in items if not item.get_closest_marker("expensive")]
+    ordered, left = [], len(items)
+    for k in range(workers):  # worksteal's split: len(pending) // workers remaining, in turn
+        size = left // (workers - k)
+        own = long[k::workers]
+        ordered += own + short[: size - len(own)]
+        short = short[size - len(own) :]
+        left -= size
+    items[:] = ordered + short

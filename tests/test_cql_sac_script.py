@@ -48,12 +48,12 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-@pytest.mark.parametrize(
-    ("algo", "method"), [("cql_sac", "CQL-SAC (mixed data)"), ("bc", "Behaviour cloning (mixed data)")]
-)
+@pytest.mark.expensive
+@pytest.mark.parametrize(("algo", "method"), [("cql_sac", "CQL-SAC (mixed data)")])
 def test_smoke_budget_writes_results_and_a_leaderboard_row(tmp_path, monkeypatch, algo, method):
     """The whole script under the protocol, for the SB3 learner (CQL-SAC; SAC offline is the same
-    code with the penalty off, trained in the tests below) and for behaviour cloning: first
+    code with the penalty off, and behaviour cloning's phases go through the same script functions,
+    both trained in the tests below; that BC imitates the expert is in tests/test_cql_sac.py): first
     --train-only (the seed's folder, no results file), then again without it (reused, merged)."""
     small_datasets()
     monkeypatch.setenv("HRC_BENCH_RAY_NODE_ID", "node-5")  # the subprocess inherits it

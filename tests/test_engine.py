@@ -216,6 +216,7 @@ def test_a_lost_worker_nodes_job_is_retried_on_the_other_and_the_plan_completes(
     assert out.read_text() == "long done\nafter\n"  # the killed try never finished beside the retry
 
 
+@pytest.mark.expensive
 def test_a_smoke_plan_spreads_a_baselines_seeds_over_both_worker_nodes(tmp_path, cluster):
     """LetterAssembly's datasets, DQN's seeds (the cheapest baseline with several) and their merge,
     as ``make smoke`` splits them: two of its three seeds, one for each worker node's single CPU."""

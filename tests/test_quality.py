@@ -32,6 +32,7 @@ def test_ruff_format():
     assert out.returncode == 0, out.stdout + out.stderr
 
 
+@pytest.mark.expensive
 def test_mypy():
     out = subprocess.run([tool("mypy")], cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr

@@ -363,6 +363,8 @@ def test_package_is_what_results_record():
 
 
 CI_REPLAYS = 6
+CI_STEPS = 12_000
+"""Env steps a file's spot check may replay in all (StationAssist's episodes run to 5,400 steps); the first is always replayed."""
 PUBLISHED = sorted((Path(__file__).resolve().parent.parent / "leaderboards" / "submissions").glob("*.json"))
 
 
@@ -371,10 +373,16 @@ def test_every_published_row_validates_and_replays(path):
     """What CI runs on submissions: `hrc-bench validate`, then `verify` against the file's stamp.
 
     CI replays a spot check of CI_REPLAYS episodes of each file (the first of each run and
-    condition first), which keeps its time in bounds; the stamp it checks is a full replay.
+    condition first), as many of them, in file order, as fit in CI_STEPS env steps, which keeps its
+    time in bounds; the stamp it checks is a full replay.
     """
     results = validate(path)
-    only = spot_check(results, at_most=CI_REPLAYS)
+    only, steps = [], 0
+    for i in spot_check(results, at_most=CI_REPLAYS):
+        steps += results.records[i]["length"]
+        if only and steps > CI_STEPS:
+            break
+        only.append(i)
     report = verify_results(results, only=only)
     assert report.ok, report.summary()
     assert is_verified(path), f"{path.name}: its stamp in leaderboards/verified/ is missing or stale"

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -17,6 +19,7 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
+@pytest.mark.expensive
 def test_td3_and_td3_human_at_the_smoke_budget(tmp_path, monkeypatch):
     """As the main job runs them: each run's Setup I, then its Setup II, --train-only (Setup II of run 0
     needs only Setup I's run 0), then each script again without it, merging the runs into results files."""

@@ -268,6 +268,7 @@ def test_random_policy_is_far_from_the_expert():
     assert not any(run_episode(env, random, seed=s).info["is_success"] for s in range(3))
 
 
+@pytest.mark.expensive
 @pytest.mark.parametrize("env_id", [TASK, PICK])
 def test_anchors_in_the_card_match_a_fresh_measurement(env_id):
     card = load_card(TASK)

@@ -146,6 +146,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     assert bad.returncode == 2 and "is the pick_and_place task" in bad.stderr
 
 
+@pytest.mark.expensive
 def test_tqc_her_learns_reach_alone(tmp_path):
     """4,000 steps (3,000 of them with gradient steps) reach the ball from nearly every start.
 

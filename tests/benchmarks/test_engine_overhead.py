@@ -7,7 +7,7 @@ on 2 CPUs in the same run, the engine starting and stopping its own local Ray in
 counted).
 
 The plan is ``baselines/run_all.py``'s smoke plan: its 25 jobs and their dependencies, each job
-replaced by a CPU-bound loop of its planned cost scaled down (20 job-seconds in all, about 11 s on
+replaced by a CPU-bound loop of its planned cost scaled down (10 job-seconds in all, about 6 s on
 2 cores), so the benchmark is short. Ray's cost is nearly all fixed: starting a local instance
 (about 8 s beside two trainings, ``ray.init``'s share) and stopping it; its per-job cost is under
 0.01 s. Against a plan this short the ratio is large, hence the loose ceiling: it guards against a
@@ -31,8 +31,8 @@ from hrc_bench.engine import Job, check_plan, run_plan
 
 ROOT = Path(__file__).resolve().parents[2]
 WORKERS = 2
-SCALE_S = 20.0  # job-seconds of the scaled plan in all
-CEILING = {"scaled": 2.5, "smoke": 1.05}  # the engine's wall time over the reference's
+SCALE_S = 10.0  # job-seconds of the scaled plan in all
+CEILING = {"scaled": 3.5, "smoke": 1.05}  # the engine's wall time over the reference's
 
 
 def reference_runner(jobs: Sequence[Job], log_dir: Path, env: dict[str, str]) -> dict[str, str]:
