@@ -248,6 +248,8 @@ def unreachable(address: str, timeout: float = 5.0) -> str | None:
             return None
     except OSError as e:
         return e.strerror or type(e).__name__
+    except OverflowError as e:  # a port above 65535
+        return str(e)
 
 
 def connect(address: str | None, workers: int | None) -> tuple[str, str]:
