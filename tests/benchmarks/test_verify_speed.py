@@ -5,8 +5,11 @@ its logged actions, converted once) with nothing else; verify adds reading the r
 checking every recorded number (building the envs and deriving the reset seeds come first, as
 setup). The task's target: at least 0.90; on the idle 2-core development machine verify
 measured 1.06 on WarehouseCollect (3,852 steps/s) and 1.02 on LetterAssembly (182,245 steps/s),
-whose 25-step episodes make the per-record checks show most. Only the ratio is asserted, with
-room for a shared CI machine, never an absolute time.
+whose 25-step episodes make the per-record checks show most. The two take turns, five rounds or
+more (short passes go on longer), and the median of the rounds' ratios is asserted: measured one
+after the other, a shared machine's load changing between them moved the ratio from 0.71 to 1.30
+with nothing changed. Only the ratio is asserted, with room for a shared CI machine, never an
+absolute time.
 """
 
 from __future__ import annotations
@@ -27,10 +30,12 @@ from hrc_bench.verify import verify_results
 
 TARGET = 0.90
 FLOOR = 0.75  # a busy shared CI machine may not reach the target; below this is a regression
+ROUNDS = 5  # at least, each; short passes go on until each side has had MIN_SECONDS
+MIN_SECONDS = 4.0
 
 
-def env_steps_per_s(results, repeats: int = 3) -> float:
-    """The env alone: the same resets and actions, best of ``repeats``."""
+def env_pass(results):
+    """The env alone: a callable that steps the same resets and actions once and returns steps/s."""
     card = load_card(results.task)
     envs = {h: gym.make(results.task, human=h) for h in {r["human"] for r in results.records}}
     plan = []
@@ -39,8 +44,8 @@ def env_steps_per_s(results, repeats: int = 3) -> float:
         actions = r["actions"] if dtype is None else list(np.asarray(r["actions"], dtype))
         condition = r.get(card.condition)
         plan.append((envs[r["human"]], episode_seed(r["eval_seed"], r["episode"]), condition, actions))
-    best = 0.0
-    for _ in range(repeats):
+
+    def once() -> float:
         steps, start = 0, time.perf_counter()
         for env, seed, condition, actions in plan:
             env.reset(seed=seed, options=None if condition is None else {card.condition: condition})
@@ -49,8 +54,9 @@ def env_steps_per_s(results, repeats: int = 3) -> float:
                 steps += 1
                 if terminated or truncated:
                     break
-        best = max(best, steps / (time.perf_counter() - start))
-    return best
+        return steps / (time.perf_counter() - start)
+
+    return once
 
 
 @pytest.mark.parametrize("task", ["HRC/WarehouseCollect-v0", "HRC/LetterAssembly-v0"])
@@ -61,18 +67,28 @@ def test_verify_replays_at_env_speed(benchmark, tmp_path, task):
         tmp_path / "r.json", results_file(records, method="random", task=task, budget="none", train_seeds=[])
     )
     results = read(path)
-    reference = env_steps_per_s(results)
+    reference_pass = env_pass(results)
 
-    def best_verify() -> float:
-        rates = []
-        for _ in range(3):
-            report = verify_results(results)
-            assert report.ok, report.summary()
-            rates.append(report.steps / report.seconds)
-        return max(rates)
+    def verify_pass() -> float:
+        report = verify_results(results)
+        assert report.ok, report.summary()
+        return report.steps / report.seconds
 
-    ours = benchmark.pedantic(best_verify, rounds=1, iterations=1)
-    ratio = ours / reference
+    def interleaved() -> tuple[list[float], list[float]]:
+        """Each side's rate per round, the two taking turns, so that a shared machine's load falls on both."""
+        rates: tuple[list[float], list[float]] = ([], [])
+        start = time.perf_counter()
+        while len(rates[0]) < ROUNDS or time.perf_counter() - start < 2 * MIN_SECONDS:
+            rates[0].append(verify_pass())
+            rates[1].append(reference_pass())
+        return rates
+
+    ours_all, reference_all = benchmark.pedantic(interleaved, rounds=1, iterations=1)
+    ours, reference = max(ours_all), max(reference_all)
+    ratio = float(np.median(np.divide(ours_all, reference_all)))  # each round's pair, side by side in time
     benchmark.extra_info.update(verify_steps_per_s=ours, env_steps_per_s=reference, ratio=ratio)
-    print(f"\n{task}: verify {ours:,.0f} steps/s, env alone {reference:,.0f} steps/s: ratio {ratio:.2f}")
+    print(
+        f"\n{task}: verify {ours:,.0f} steps/s, env alone {reference:,.0f} steps/s (best of {len(ours_all)} each);"
+        f" median ratio {ratio:.2f}"
+    )
     assert ratio >= FLOOR
