@@ -1,7 +1,8 @@
 """Train TQC + HER alone on HRC/TeleopAssist-v0, evaluate it beside the held-out operators, and the references.
 
     python baselines/tqc_her.py --task HRC/TeleopAssist-v0 --mode reach|pick_and_place --seeds 0-4
-        [--budget smoke|full] [--out DIR] [--publish] [--references-only | --train-only]
+        [--algo tqc_her|tqc_her_plain] [--budget smoke|sitting|full] [--out DIR] [--publish]
+        [--references-only | --train-only]
 
 Trains sb3-contrib's TQC with SB3's HerReplayBuffer (future strategy, 4 sampled goals) under
 control="agent" for the task card's budget, then evaluates each seed under the card's protocol
@@ -12,7 +13,9 @@ evaluation records) under DIR/tqc_her/<task>/<budget>/ and one results file per 
 DIR/submissions/. A killed run, started again with the same command, resumes from its last
 checkpoint; a finished seed is reused. With --train-only only the seeds' run folders are written
 (no references, no results file); the same command without it, with every seed, reuses them and
-writes the results files.
+writes the results files. --algo tqc_her_plain trains the same settings without the
+demonstrations (pick-and-place, whose entry has them): the row that shows what they bring, in
+DIR/tqc_her_plain/ and its own two results files (the references are tqc_her's).
 """
 
 from __future__ import annotations
@@ -34,6 +37,12 @@ def main(argv: list[str] | None = None) -> int:
         help="the teleop task (default: the task id's; pick_and_place runs HRC/TeleopAssistPickPlace-v0)",
     )
     parser.add_argument("--seeds", default="0-4", help="train seeds, e.g. 0-4 or 0,2")
+    parser.add_argument(
+        "--algo",
+        default="tqc_her",
+        choices=["tqc_her", "tqc_her_plain"],
+        help="tqc_her (default; DemoTQC where the entry has demonstrations), or tqc_her_plain: the same without them",
+    )
     parser.add_argument(
         "--references-only",
         action="store_true",
@@ -60,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.no_progress,
             publish=args.publish,
             write_results=not args.train_only,
+            algo=args.algo,
         )
     except (UsageError, CardError, ValueError, FileNotFoundError) as e:
         print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)

@@ -74,6 +74,11 @@ from hrc_bench.protocol import (
 from hrc_bench.runs import load_hyperparams, save_checkpoint
 
 ALGO = "tqc_her"
+PLAIN = "tqc_her_plain"
+"""TQC + HER with tqc_her's settings but no demonstrations: the row that shows what they bring."""
+ALGOS = (ALGO, PLAIN)
+DEMONSTRATION_KEYS = ("demonstrations", "demo_weight", "demo_batch_size", "q_filter")
+"""The hyperparameters that only DemoTQC's demonstrations use: the plain variant has none of them."""
 TELEOP_TASKS = ("reach", "pick_and_place")
 """The teleop tasks (``--mode`` of baselines/tqc_her.py; the env's ``task`` kwarg)."""
 METHODS = {
@@ -84,6 +89,12 @@ METHODS = {
     "random": "Random agent with the operator (human-agent)",
 }
 """Results-file method per evaluation mode."""
+PLAIN_METHODS = {
+    "human_agent": "Plain TQC + HER with the operator (human-agent, Kalman fusion)",
+    "agent": "Plain TQC + HER alone (agent)",
+}
+"""The plain variant's (no demonstrations) results-file methods; it writes no references (tqc_her's are the same)."""
+PLAIN_FILES = {"human_agent": PLAIN, "agent": f"{PLAIN}_agent"}
 FILES = {
     "human_agent": "tqc_her",
     "agent": "tqc_her_agent",
@@ -146,6 +157,20 @@ def resolve_budget(
 def run_seed(seed: int, steps: int = 0) -> int:
     """The random seed of a run's training from ``steps`` on (a resumed run is reseeded there)."""
     return int(np.random.SeedSequence([seed, steps]).generate_state(1)[0] % (2**31))
+
+
+def hyperparameters(env_id: str, algo: str = ALGO) -> dict[str, Any]:
+    """tqc_her's entry for ``env_id``; for tqc_her_plain the same without its demonstration keys."""
+    if algo not in ALGOS:
+        raise ValueError(f"the TQC + HER algo must be one of {', '.join(ALGOS)}, got {algo!r}")
+    hp = load_hyperparams(ALGO, env_id)
+    if algo == PLAIN:
+        if not hp.get("demonstrations", 0):
+            raise ValueError(
+                f"{PLAIN} is {ALGO} without demonstrations, and {env_id}'s {ALGO} entry has none: run {ALGO}"
+            )
+        hp = {k: v for k, v in hp.items() if k not in DEMONSTRATION_KEYS}
+    return hp
 
 
 # -- training ------------------------------------------------------------------------------------
@@ -318,17 +343,19 @@ def train(
     run_dir: Path,
     progress: bool = True,
     callback: Any = None,
+    algo: str = ALGO,
 ) -> tuple[Any, dict[str, Any]]:
     """Train one seed to ``values["steps"]``, resuming from its checkpoint; (model, progress state).
 
-    ``callback``: an extra SB3 callback (tests stop a run with it, as a kill would).
+    ``callback``: an extra SB3 callback (tests stop a run with it, as a kill would). ``algo``:
+    tqc_her, or tqc_her_plain (the same without demonstrations).
     """
     import torch
     from stable_baselines3.common.logger import Logger
     from tqdm.auto import tqdm
 
     torch.set_num_threads(1)  # small networks: one thread is fastest, and runs can go side by side
-    hp = load_hyperparams(ALGO, env_id)
+    hp = hyperparameters(env_id, algo)
     TQC = model_class(hp)
     steps, every = values["steps"], values["checkpoint_steps"]
     demos = demonstration_count(hp, values)
@@ -336,7 +363,7 @@ def train(
     atomic_write_json(
         run_dir / "config.json",
         {
-            "algo": ALGO,
+            "algo": algo,
             "task": env_id,
             "seed": seed,
             "budget_values": values,
@@ -362,7 +389,7 @@ def train(
         model.set_random_seed(run_seed(seed, state["steps"]))
         state["resumed_at"].append(state["steps"])
         point = run_log.resumed(
-            f"{ALGO} seed {seed}",
+            f"{algo} seed {seed}",
             ckpt,
             f"step {state['steps']} of {steps}",
             state["wall_time_s"],
@@ -381,7 +408,7 @@ def train(
     bar = tqdm(
         total=steps,
         initial=state["steps"],
-        desc=f"tqc_her {env_id} seed {seed}",
+        desc=f"{algo} {env_id} seed {seed}",
         unit="step",
         disable=not progress,
         leave=False,
@@ -403,12 +430,15 @@ def train(
     return model, state
 
 
-def load_model(env_id: str, path: str | Path, policy: bool = True) -> Any:
-    """A trained TQC + HER model (SB3 needs an env to rebuild the HER buffer); ``policy``: as ``obs -> action``."""
+def load_model(env_id: str, path: str | Path, policy: bool = True, algo: str = ALGO) -> Any:
+    """A trained TQC + HER model (SB3 needs an env to rebuild the HER buffer); ``policy``: as ``obs -> action``.
+
+    ``algo``: the one that trained it (tqc_her_plain's is sb3-contrib's TQC itself).
+    """
     import torch
 
     torch.set_num_threads(1)
-    cls = model_class(load_hyperparams(ALGO, env_id))
+    cls = model_class(hyperparameters(env_id, algo))
     model = cls.load(path, env=gym.make(env_id, control="agent"), device="cpu")
     return sb3_policy(model) if policy else model
 
@@ -553,17 +583,20 @@ def seed_run(
     run_dir: Path,
     progress: bool = True,
     guidance_cache: dict[int, np.ndarray] | None = None,
+    algo: str = ALGO,
 ) -> dict[str, Any]:
     """Train (or resume) one seed, evaluate it in human_agent and agent; a finished seed is reused."""
     import json
 
-    label = f"{ALGO} seed {seed}"
+    label = f"{algo} seed {seed}"
     done = run_dir / "eval.json"
     if done.exists():
         run_log.reused(label, done)
         return dict(json.loads(done.read_text()))
     if (run_dir / "model.zip").exists() and not (run_dir / "checkpoint").exists():
-        model = load_model(env_id, run_dir / "model.zip", policy=False)  # trained, killed in evaluation
+        model = load_model(
+            env_id, run_dir / "model.zip", policy=False, algo=algo
+        )  # trained, killed in evaluation
         state = json.loads((run_dir / "train.json").read_text())
         point = run_log.resumed(
             label,
@@ -574,7 +607,7 @@ def seed_run(
         )
         state.setdefault("resumed_from", []).append(point)
     else:
-        model, state = train(card, env_id, seed, values, run_dir, progress)
+        model, state = train(card, env_id, seed, values, run_dir, progress, algo=algo)
         model.save(run_dir / "model.zip")
         atomic_write_json(run_dir / "train.json", state)
         shutil.rmtree(run_dir / "checkpoint", ignore_errors=True)
@@ -586,7 +619,7 @@ def seed_run(
             card,
             env_id,
             mode,
-            policy_id=ALGO,
+            policy_id=algo,
             train_seed=seed,
             episodes_per_condition=n,
             progress=progress,
@@ -656,31 +689,37 @@ def train_and_evaluate(
     publish: bool = False,
     override: dict[str, int] | None = None,
     write_results: bool = True,
+    algo: str = ALGO,
 ) -> list[Path]:
     """Every seed and every reference; write and return the results files (one per mode).
 
     With no ``seeds`` only the references (human_human, human, random) are evaluated and written.
+    ``algo="tqc_her_plain"``: the same without demonstrations, written as its own two files (the
+    references are tqc_her's).
     ``write_results=False``: the seeds are trained and evaluated into their folders, nothing else
     (no references, no results file); returns ``[]``.
     """
     from tqdm.auto import tqdm
 
     card, env_id, teleop_task = env_id_for(task, teleop_task)
-    hp = load_hyperparams(ALGO, env_id)  # fail before any work on a missing entry
+    hp = hyperparameters(env_id, algo)  # fail before any work on a missing entry
     values = resolve_budget(card, budget, teleop_task, override)
-    base = Path(out) / ALGO / slug(env_id) / budget
+    if algo == PLAIN and not seeds:
+        raise ValueError(f"{PLAIN} writes no references ({ALGO}'s are the same): give it seeds")
+    base = Path(out) / algo / slug(env_id) / budget
     start = time.perf_counter()
     cache: dict[int, np.ndarray] = {}
     reused = {s for s in seeds if (base / f"seed{s}" / "eval.json").exists()}
     summaries = [
-        seed_run(card, env_id, s, values, base / f"seed{s}", progress, cache)
-        for s in tqdm(seeds, desc=f"tqc_her {env_id} [{budget}]", unit="seed", disable=not progress)
+        seed_run(card, env_id, s, values, base / f"seed{s}", progress, cache, algo)
+        for s in tqdm(seeds, desc=f"{algo} {env_id} [{budget}]", unit="seed", disable=not progress)
     ]
     if not write_results:
-        run_log.trained_only(ALGO, seeds, base)
+        run_log.trained_only(algo, seeds, base)
         return []
+    modes = REFERENCES if algo == ALGO else ()
     references = {
-        m: reference_run(card, env_id, m, values, base / "references", progress, cache) for m in REFERENCES
+        m: reference_run(card, env_id, m, values, base / "references", progress, cache) for m in modes
     }
     config = {**hp, "budget": values, "teleop_task": teleop_task}
     # the resume points go to training.time, with the times they explain
@@ -696,12 +735,12 @@ def train_and_evaluate(
     }
     time_block = run_log.time_block(times, time.perf_counter() - start)  # training and every evaluation
     paths = []
-    for mode in (*trained, *REFERENCES):
+    for mode in (*trained, *modes):
         is_trained = mode in trained
         records = trained[mode] if is_trained else references[mode]
         results = results_file(
             records,
-            method=METHODS[mode],
+            method=(PLAIN_METHODS if algo == PLAIN else METHODS)[mode],
             task=env_id,
             budget=budget,
             train_seeds=seeds if is_trained else [],
@@ -714,9 +753,9 @@ def train_and_evaluate(
             }
             if is_trained
             else {},
-            human_minutes=card.human_minutes_for(budget, "tqc_her") if is_trained else None,
+            human_minutes=card.human_minutes_for(budget, algo) if is_trained else None,
         )
-        name = f"{FILES[mode]}_{slug(env_id)}_{budget}.json"
+        name = f"{(PLAIN_FILES if algo == PLAIN else FILES)[mode]}_{slug(env_id)}_{budget}.json"
         paths.append(atomic_write_json(Path(out) / "submissions" / name, results))
         if publish:
             atomic_write_json(Path("leaderboards") / "submissions" / name, results)

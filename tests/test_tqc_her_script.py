@@ -144,6 +144,53 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     assert bad.returncode == 2 and "not a TeleopAssist task" in bad.stderr and bad.stderr.count("\n") == 1
     bad = run("--task", "HRC/TeleopAssistPickPlace-v0", "--mode", "reach", "--out", str(tmp_path))
     assert bad.returncode == 2 and "is the pick_and_place task" in bad.stderr
+    bad = run("--mode", "reach", "--algo", "tqc_her_plain", "--out", str(tmp_path))
+    assert bad.returncode == 2 and "entry has none: run tqc_her" in bad.stderr and bad.stderr.count("\n") == 1
+    assert not (tmp_path / "tqc_her_plain").exists()
+
+
+def test_the_plain_variant_is_sb3_contribs_tqc_with_no_demonstrations_and_its_own_files(tmp_path):
+    """tqc_her_plain: tqc_her's pick-and-place settings less the demonstration keys, trained by
+    sb3-contrib's TQC itself (no DemoTQC, nothing in the buffer before the first step), written as
+    its own two results files with its own method and policy id, and no references."""
+    from sb3_contrib import TQC
+
+    from hrc_bench import teleop_runs
+    from hrc_bench.algos.tqc_demo import DemoTQC
+
+    env_id = "HRC/TeleopAssistPickPlace-v0"
+    hp = teleop_runs.hyperparameters(env_id, "tqc_her_plain")
+    full = teleop_runs.hyperparameters(env_id)
+    assert full["demonstrations"] > 0 and set(full) - set(hp) == set(teleop_runs.DEMONSTRATION_KEYS)
+    assert all(hp[k] == full[k] for k in hp)
+    assert teleop_runs.model_class(hp) is TQC and teleop_runs.model_class(full) is DemoTQC
+    paths = teleop_runs.train_and_evaluate(
+        env_id,
+        "pick_and_place",
+        [0],
+        budget="smoke",
+        out=tmp_path,
+        progress=False,
+        override={"steps": 350, "checkpoint_steps": 350},
+        algo="tqc_her_plain",
+    )
+    assert sorted(p.name for p in paths) == [
+        "tqc_her_plain_agent_teleop_assist_pick_place_smoke.json",
+        "tqc_her_plain_teleop_assist_pick_place_smoke.json",
+    ]
+    run_dir = tmp_path / "tqc_her_plain" / "teleop_assist_pick_place" / "smoke" / "seed0"
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["algo"] == "tqc_her_plain" and config["demonstrations"] == 0
+    assert not set(config["hyperparameters"]) & set(teleop_runs.DEMONSTRATION_KEYS)
+    assert "demonstration_transitions" not in json.loads((run_dir / "train.json").read_text())
+    model = teleop_runs.load_model(env_id, run_dir / "model.zip", policy=False, algo="tqc_her_plain")
+    assert type(model) is TQC and model.num_timesteps == 350
+    for path in paths:
+        results = load_results(path)
+        assert results.meta["method"].startswith("Plain TQC + HER ")
+        assert {r["policy"] for r in results.records} == {"tqc_her_plain"}
+        assert results.meta["train_seeds"] == [0]
+        assert json.loads(path.read_text())["training"]["human_minutes"] == 0.0
 
 
 @pytest.mark.expensive
