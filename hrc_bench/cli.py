@@ -667,10 +667,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_score)
 
     p = sub.add_parser(
-        "compare", help="primary metric of results A minus B, paired by train seed, with a 95%% bootstrap CI"
+        "compare",
+        help="primary metric of results A minus B, paired by train seed (or by episode against an untrained "
+        "reference), with a 95%% bootstrap CI",
     )
-    p.add_argument("a", help="results file A (e.g. CQL-SAC)")
-    p.add_argument("b", help="results file B, same task and train seeds (e.g. SAC offline)")
+    p.add_argument("a", help="results file A, a trained policy (e.g. CQL-SAC)")
+    p.add_argument(
+        "b",
+        help="results file B, same task: the same train seeds (e.g. SAC offline), or an untrained reference "
+        "evaluated on the same episodes (e.g. TeleopAssist's two operators)",
+    )
     p.add_argument("--out", default=None, help="also write the comparison as JSON")
     p.set_defaults(func=cmd_compare)
 

@@ -991,15 +991,22 @@ def compare_files(a_path: str | Path, b_path: str | Path) -> dict[str, Any]:
     Both files must be for the same task and train seeds (e.g. two methods trained on the same
     data and evaluated under the same protocol). Each train seed's score is the mean of its
     records' primary metric; the seeds' differences are resampled together (a paired bootstrap,
-    :func:`~hrc_bench.scoring.paired_difference`). With a task card that varies a condition, each
-    condition is compared as well, under ``"conditions"``.
+    :func:`~hrc_bench.scoring.paired_difference`). Where ``b`` is an untrained reference (no train
+    seed: e.g. two operators without an agent), ``a``'s seeds are compared with it on the same
+    episodes, seeds and episodes both resampled (:func:`~hrc_bench.scoring.reference_difference`).
+    With a task card that varies a condition, each condition is compared as well, under
+    ``"conditions"``.
     """
     return compare_results(load_results(a_path), load_results(b_path))
 
 
+def _episode_key(r: dict[str, Any], condition: str | None) -> tuple[Any, ...]:
+    return (r["eval_seed"], r["human"], r["episode"], None if condition is None else r.get(condition))
+
+
 def compare_results(a: Results, b: Results) -> dict[str, Any]:
     """:func:`compare_files` of two results already read."""
-    from hrc_bench.scoring import paired_difference, probability_of_improvement
+    from hrc_bench.scoring import paired_difference, probability_of_improvement, reference_difference
 
     if a.task != b.task:
         raise ResultsError(
@@ -1007,14 +1014,22 @@ def compare_results(a: Results, b: Results) -> dict[str, Any]:
         )
     card = load_card(a.task)
     primary = card.primary_metric
+    trained = {results.path: {r["train_seed"] is not None for r in results.records} for results in (a, b)}
+    for results in (a, b):
+        if trained[results.path] == {True, False}:
+            raise ResultsError(
+                f"{results.path}: some records have a train seed and some not; one kind per file"
+            )
+    reference = trained[b.path] == {False}
+    if trained[a.path] == {False}:
+        raise ResultsError(
+            f"{a.path}: records without a train seed; compare needs a trained policy as a "
+            f"(and a trained policy or an untrained reference as b), paired by seed"
+        )
 
     def per_seed(results: Results, keep: Callable[[dict[str, Any]], bool]) -> dict[int, float]:
         seeds: dict[int, list[float]] = {}
         for r in results.records:
-            if r["train_seed"] is None:
-                raise ResultsError(
-                    f"{results.path}: records without a train seed; compare needs trained policies, paired by seed"
-                )
             if keep(r):
                 seeds.setdefault(int(r["train_seed"]), []).append(float(r[primary]))
         return {s: float(np.mean(v)) for s, v in sorted(seeds.items())}
@@ -1033,12 +1048,43 @@ def compare_results(a: Results, b: Results) -> dict[str, Any]:
         )
         return out
 
+    def against_reference(keep: Callable[[dict[str, Any]], bool]) -> dict[str, Any]:
+        ref = {_episode_key(r, card.condition): r for r in b.records if keep(r)}
+        if len(ref) != len([r for r in b.records if keep(r)]):
+            raise ResultsError(
+                f"{b.path}: an episode is recorded twice; a reference has one record per episode"
+            )
+        by_seed: dict[int, dict[tuple[Any, ...], float]] = {}
+        for r in a.records:
+            if keep(r):
+                by_seed.setdefault(int(r["train_seed"]), {})[_episode_key(r, card.condition)] = float(
+                    r[primary]
+                )
+        keys = sorted(ref, key=repr)
+        for s, episodes in by_seed.items():
+            if sorted(episodes, key=repr) != keys:
+                raise ResultsError(
+                    f"{a.path}: train seed {s}'s episodes (eval seed, human, episode) are not {b.path}'s; "
+                    "compare a trained policy with a reference on the same episodes"
+                )
+        seeds = sorted(by_seed)
+        scores = np.array([[by_seed[s][k] for k in keys] for s in seeds])
+        base = np.array([float(ref[k][primary]) for k in keys])
+        out = reference_difference(scores, base, strata=[k[1] for k in keys])
+        out["train_seeds"] = seeds
+        out["reference"] = True
+        out["probability_of_improvement"] = probability_of_improvement(
+            scores.mean(axis=1), np.array([base.mean()])
+        )
+        return out
+
+    compute = against_reference if reference else difference
     report: dict[str, Any] = {
         "task": a.task,
         "metric": primary,
         "a": a.meta["method"],
         "b": b.meta["method"],
-        **difference(lambda r: True),
+        **compute(lambda r: True),
     }
     if card.condition is not None:
         key = card.condition
@@ -1046,7 +1092,7 @@ def compare_results(a: Results, b: Results) -> dict[str, Any]:
         def of(condition: Any) -> Callable[[dict[str, Any]], bool]:
             return lambda r: r.get(key) == condition
 
-        report["conditions"] = {c: difference(of(c)) for c in card.conditions or ()}
+        report["conditions"] = {c: compute(of(c)) for c in card.conditions or ()}
     return report
 
 
@@ -1094,6 +1140,8 @@ COMPARISON_NOTE = (
     "The study's questions (the task card's `[[comparisons]]`), at each budget both methods have a row: "
     "the primary metric of a minus b, each train seed's mean paired with the same seed's, with its 95% "
     f"paired-bootstrap CI ({N_RESAMPLES} resamples) and the probability of improvement P(a > b); "
+    "where b is an untrained reference (no train seed), a's seeds against it on the same episodes, "
+    "seeds and episodes both resampled; "
     "separated where the CI excludes 0 (`hrc-bench compare A B` gives the same, per condition too)."
 )
 
@@ -1108,9 +1156,14 @@ def format_comparison(report: dict[str, Any]) -> str:
             f"(a {np.mean(d['with']):.3f}, b {np.mean(d['without']):.3f}; P(a > b) {d['probability_of_improvement']:.2f})"
         )
 
+    paired = (
+        f"a's train seeds {report['train_seeds']} against the untrained reference b on the same "
+        f"{report['episodes']} episodes"
+        if report.get("reference")
+        else f"paired over train seeds {report['train_seeds']}"
+    )
     lines = [
-        f"{report['task']}: {report['metric']} of a = {report['a']} minus b = {report['b']}, "
-        f"paired over train seeds {report['train_seeds']}",
+        f"{report['task']}: {report['metric']} of a = {report['a']} minus b = {report['b']}, {paired}",
         line("all episodes", report),
     ]
     lines += [line(c, d) for c, d in report.get("conditions", {}).items()]

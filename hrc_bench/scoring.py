@@ -153,6 +153,64 @@ def paired_difference(
     }
 
 
+def reference_difference(
+    a: np.ndarray,
+    b: Sequence[float] | np.ndarray,
+    strata: Sequence[Any] | None = None,
+    n_resamples: int = N_RESAMPLES,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """A trained policy's mean minus an untrained reference's on the same episodes, with its 95% CI.
+
+    ``a`` has shape ``(n_seeds, n_episodes)``: each train seed's score on each episode; ``b`` has
+    shape ``(n_episodes,)``: the reference (which has no train seed) on the same episodes, column
+    for column (the same reset seeds: common random numbers). The difference is
+    ``mean(a) - mean(b)``. Each resample draws the train seeds with replacement and, independently,
+    the episodes with replacement within each stratum (``strata``: one label per episode, e.g. its
+    human profile; default one stratum), the same episodes for ``a`` and ``b`` (a two-level paired
+    bootstrap: both the seeds' spread and the episodes' count in the interval). ``with`` is each
+    seed's mean, ``without`` the reference's mean once per seed, as :func:`paired_difference` gives.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.ndim != 2 or b.ndim != 1 or a.shape[0] == 0 or a.shape[1] == 0 or a.shape[1] != b.size:
+        raise ValueError(
+            f"a must have shape (n_seeds, n_episodes) and b (n_episodes,), both non-empty, "
+            f"got {a.shape} and {b.shape}"
+        )
+    labels = (
+        np.zeros(b.size, dtype=int)
+        if strata is None
+        else np.unique(np.asarray(strata), return_inverse=True)[1]
+    )
+    if labels.shape != b.shape:
+        raise ValueError(f"strata must give one label per episode ({b.size}), got {np.shape(strata)}")
+    n_seeds, n_episodes = a.shape
+    rng = np.random.default_rng(seed)
+    episodes = np.empty((n_resamples, n_episodes), dtype=int)
+    for label in np.unique(labels):
+        where = np.flatnonzero(labels == label)
+        episodes[:, where] = rng.choice(where, size=(n_resamples, where.size))
+    seeds = rng.integers(0, n_seeds, size=(n_resamples, n_seeds))
+    values = np.empty(n_resamples)
+    for start in range(0, n_resamples, 250):  # a block at a time: seeds x block x episodes stays small
+        block = slice(start, start + 250)
+        per_seed = a[:, episodes[block]].mean(axis=-1)  # (n_seeds, block)
+        drawn = np.take_along_axis(per_seed, seeds[block].T, axis=0).mean(axis=0)
+        values[block] = drawn - b[episodes[block]].mean(axis=-1)
+    lo, hi = np.percentile(values, [2.5, 97.5])
+    base = float(b.mean())
+    diff = float(a.mean() - base)
+    return {
+        "n": int(n_seeds),
+        "episodes": int(n_episodes),
+        "mean": diff,
+        "ci": [float(lo), float(hi)],
+        "relative": None if base == 0 else diff / base,
+        "with": a.mean(axis=1).tolist(),
+        "without": [base] * n_seeds,
+    }
+
+
 def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
     """rliable's P(X > Y): mean over tasks of ``P(x > y) + 0.5 P(x = y)`` for a random run of each.
 

@@ -6,11 +6,18 @@ import json
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hrc_bench.cards import CardError, load_card, parse_card
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import compare_files, comparison_rows, load_results
+from hrc_bench.leaderboard import (
+    ResultsError,
+    compare_files,
+    comparison_rows,
+    format_comparison,
+    load_results,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 PUBLISHED = ROOT / "leaderboards" / "submissions"
@@ -73,3 +80,52 @@ def test_a_comparison_without_its_fields_is_refused() -> None:
     del data["comparisons"][0]["question"]
     with pytest.raises(CardError, match=r"\[\[comparisons\]\] #0"):
         parse_card(data, "letter_assembly.toml")
+
+
+TELEOP_A = PUBLISHED / "tqc_her_teleop_assist_full.json"
+TELEOP_B = PUBLISHED / "human_human_teleop_assist_full.json"
+
+
+def test_a_trained_policy_against_an_untrained_reference_pairs_the_same_episodes() -> None:
+    """TQC + HER's seeds against two operators (no train seed): the difference of the means, with
+    a CI from seeds and episodes both resampled, the same episodes on both sides."""
+    a, b = load_results(TELEOP_A), load_results(TELEOP_B)
+    report = compare_files(TELEOP_A, TELEOP_B)
+    assert report["reference"] and report["train_seeds"] == a.meta["train_seeds"]
+    assert report["episodes"] == len(b.records) == len(a.records) // len(a.meta["train_seeds"])
+    expected = np.mean([r["success"] for r in a.records]) - np.mean([r["success"] for r in b.records])
+    assert report["mean"] == pytest.approx(expected, abs=1e-12)
+    lo, hi = report["ci"]
+    assert lo <= report["mean"] <= hi and lo < hi
+    assert "against the untrained reference b on the same 120 episodes" in format_comparison(report)
+
+
+def test_a_reference_against_itself_as_a_trained_seed_differs_by_nothing(tmp_path: Path) -> None:
+    """One seed's records, written once as a trained policy and once as a reference: 0 [0, 0]."""
+    data = json.loads(TELEOP_A.read_text())
+    seed0 = [r for r in data["records"] if r["train_seed"] == 0]
+    one = atomic_write_json(
+        tmp_path / "a.json", {**data, "records": seed0, "meta": {**data["meta"], "train_seeds": [0]}}
+    )
+    ref = json.loads(TELEOP_B.read_text())
+    ref["records"] = [{**r, "train_seed": None, "policy": "human_human"} for r in seed0]
+    ref["records"] = [
+        {**r, "control": "human_human", "env_kwargs": {"control": "human_human"}} for r in ref["records"]
+    ]
+    reference = atomic_write_json(tmp_path / "b.json", ref)
+    report = compare_files(one, reference)
+    assert report["mean"] == 0.0 and report["ci"] == [0.0, 0.0]
+
+
+def test_a_reference_on_other_episodes_or_as_a_is_refused(tmp_path: Path) -> None:
+    ref = json.loads(TELEOP_B.read_text())
+    ref["records"] = ref["records"][:-1]
+    fewer = atomic_write_json(tmp_path / "human_human_teleop_assist_full.json", ref)
+    with pytest.raises(
+        ResultsError, match=r"train seed 0's episodes .* are not .*; compare a trained policy"
+    ):
+        compare_files(TELEOP_A, fewer)
+    with pytest.raises(
+        ResultsError, match=r"records without a train seed; compare needs a trained policy as a"
+    ):
+        compare_files(TELEOP_B, TELEOP_A)

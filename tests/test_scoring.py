@@ -15,8 +15,10 @@ from hrc_bench.scoring import (
     iqm,
     mean,
     normalized,
+    paired_difference,
     performance_profile,
     probability_of_improvement,
+    reference_difference,
     stratified_bootstrap_ci,
     summarize,
 )
@@ -253,3 +255,42 @@ def test_format_table_prints_two_decimals_with_cis() -> None:
     assert row == "| dqfd | - | 2 | 2 | 5.00 [4.00, 6.00] | 5.00 [4.00, 6.00] | - | 1.00 | 7.00 |"
     plain = format_table(summarize(records), markdown=False)
     assert "|" not in plain and "5.00 [4.00, 6.00]" in plain
+
+
+def test_reference_difference_is_the_difference_of_means_on_the_same_episodes() -> None:
+    a = np.array([[1.0, 0.0, 1.0, 1.0], [1.0, 1.0, 0.0, 1.0]])
+    b = np.array([0.0, 0.0, 1.0, 0.0])
+    d = reference_difference(a, b, strata=["x", "y", "x", "y"])
+    assert d["mean"] == pytest.approx(0.75 - 0.25) and d["n"] == 2 and d["episodes"] == 4
+    assert d["with"] == [0.75, 0.75] and d["without"] == [0.25, 0.25] and d["relative"] == pytest.approx(2.0)
+    lo, hi = d["ci"]
+    assert lo <= d["mean"] <= hi
+    assert reference_difference(a, b, seed=3) == reference_difference(a, b, seed=3)
+    same = reference_difference(np.tile(b, (3, 1)), b)
+    assert same["mean"] == 0.0 and same["ci"] == [0.0, 0.0]  # the same episodes on both sides
+
+
+def test_reference_difference_covers_the_true_difference_at_its_level() -> None:
+    """Simulated seeds and episodes (a shared episode effect, as common random numbers give): the
+    95% interval holds the true difference in 90% to 99% of 200 fixed-seed datasets, where an
+    interval over the seeds alone (the reference's own episode noise left out) holds it far less."""
+    rng = np.random.default_rng(0)
+    seeds, episodes, truth = 5, 120, 0.3
+    two_level = seeds_only = 0
+    for t in range(200):
+        shared = rng.normal(0.0, 1.0, episodes)
+        b = shared + rng.normal(0.0, 0.5, episodes)
+        a = truth + rng.normal(0.0, 0.05, (seeds, 1)) + shared + rng.normal(0.0, 0.5, (seeds, episodes))
+        lo, hi = reference_difference(a, b, strata=np.arange(episodes) % 4, n_resamples=1000, seed=t)["ci"]
+        two_level += lo <= truth <= hi
+        lo, hi = paired_difference(a.mean(axis=1), np.full(seeds, b.mean()), n_resamples=1000, seed=t)["ci"]
+        seeds_only += lo <= truth <= hi
+    assert 0.90 <= two_level / 200 <= 0.99
+    assert seeds_only / 200 < 0.8
+
+
+def test_reference_difference_refuses_shapes_that_do_not_pair() -> None:
+    with pytest.raises(ValueError, match=r"a must have shape \(n_seeds, n_episodes\)"):
+        reference_difference(np.ones((2, 3)), np.ones(4))
+    with pytest.raises(ValueError, match="strata must give one label per episode"):
+        reference_difference(np.ones((2, 3)), np.ones(3), strata=[0, 1])
