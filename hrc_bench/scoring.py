@@ -177,13 +177,10 @@ def reference_difference(
             f"a must have shape (n_seeds, n_episodes) and b (n_episodes,), both non-empty, "
             f"got {a.shape} and {b.shape}"
         )
-    labels = (
-        np.zeros(b.size, dtype=int)
-        if strata is None
-        else np.unique(np.asarray(strata), return_inverse=True)[1]
-    )
-    if labels.shape != b.shape:
-        raise ValueError(f"strata must give one label per episode ({b.size}), got {np.shape(strata)}")
+    given = np.zeros(b.size, dtype=int) if strata is None else np.asarray(strata)
+    if given.shape != b.shape:
+        raise ValueError(f"strata must give one label per episode ({b.size}), got {given.shape}")
+    labels = np.unique(given, return_inverse=True)[1]
     n_seeds, n_episodes = a.shape
     rng = np.random.default_rng(seed)
     episodes = np.empty((n_resamples, n_episodes), dtype=int)
