@@ -76,6 +76,7 @@ from stable_baselines3.common.logger import KVWriter, Logger
 
 from hrc_bench import run_log
 from hrc_bench.cli import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
+from hrc_bench.evaluation.seeding import epoch_seed
 
 METHODS = {"cql_sac": "CQL-SAC", "sac": "SAC offline", "bc": "Behaviour cloning"}
 SUB_TASKS = ("pick", "place")
@@ -152,10 +153,6 @@ def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
     writer.writeheader()
     writer.writerows(rows)
     atomic_write_text(path, out.getvalue())
-
-
-def _epoch_seed(seed: int, done: int) -> int:
-    return int(np.random.SeedSequence([seed, done]).generate_state(1)[0])
 
 
 def train_phase(
@@ -278,7 +275,7 @@ def train_phase(
         chunk = min(epoch, total - done)
         if algo == "bc":
             losses = learner.fit(
-                buffer, chunk, bc_hp["batch_size"], bc_hp["learning_rate"], seed=_epoch_seed(seed, done)
+                buffer, chunk, bc_hp["batch_size"], bc_hp["learning_rate"], seed=epoch_seed(seed, done)
             )
             train = {"train/bc_loss": float(np.mean(losses))}
         else:

@@ -47,6 +47,7 @@ import numpy as np
 
 from hrc_bench.cards import BUDGET_TIERS, TaskCard, load_card, slug
 from hrc_bench.datasets import DatasetMissingError, create_from_buffers, datasets_root, staged_build
+from hrc_bench.evaluation.seeding import NOISE_STREAM
 from hrc_bench.policies import ScriptedPickPlace
 from hrc_bench.protocol import run_episode
 
@@ -55,7 +56,6 @@ PHASES = ("pick", "place")
 TIERS = ("expert", "noisy", "mixed")
 SOURCES = {"expert": ("expert",), "noisy": ("noisy",), "mixed": ("expert", "noisy", "failed")}
 """Where each tier's episodes come from, in turn."""
-NOISE_STREAM = 0x4E4F4953  # the action noise: its own stream of the episode's reset seed
 SEED_BLOCK = 10_000
 MAX_FAILED_TRIES = 100
 SITTING = "sitting"

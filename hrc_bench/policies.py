@@ -13,7 +13,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-DEMONSTRATOR_STREAM = 0x44454D4F  # the demonstrator's noise: its own stream of the episode seed
+from hrc_bench.evaluation.seeding import DEMONSTRATOR_STREAM
 
 
 class Policy(Protocol):

@@ -27,13 +27,10 @@ from tqdm.auto import tqdm
 
 import hrc_bench
 from hrc_bench.cards import TaskCard, load_card
+from hrc_bench.evaluation.seeding import episode_seed
 
 RESULTS_SCHEMA = "hrc-bench/results/1"
-
-
-def episode_seed(eval_seed: int, episode: int) -> int:
-    """The reset seed of evaluation episode ``episode`` under ``eval_seed`` (a 32-bit integer)."""
-    return int(np.random.SeedSequence([eval_seed, episode]).generate_state(1)[0])
+__all__ = ["episode_seed"]  # re-exported: its home is hrc_bench.evaluation.seeding
 
 
 @dataclass(frozen=True)

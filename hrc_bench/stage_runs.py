@@ -48,6 +48,7 @@ import numpy as np
 
 from hrc_bench import run_log
 from hrc_bench.cards import TaskCard, load_card, slug
+from hrc_bench.evaluation.seeding import resumed_seed
 from hrc_bench.io import atomic_write_json
 from hrc_bench.protocol import evaluate, git_commit, results_file, sb3_policy, sb3_predict
 from hrc_bench.runs import load_hyperparams, save_checkpoint
@@ -65,11 +66,6 @@ WATCHER_PATIENCE = 8
 
 class NothingToHelp(ValueError):
     """Setup II was asked for, but every Setup I run is very good (``--all-runs`` continues them anyway)."""
-
-
-def run_seed(seed: int, stage: int = 0) -> int:
-    """The random seed of a run's training from ``stage`` on (a resumed run is reseeded from there)."""
-    return int(np.random.SeedSequence([seed, stage]).generate_state(1)[0] % (2**31))
 
 
 # -- validation and inspection -----------------------------------------------------------------
@@ -252,11 +248,11 @@ def setup_i(
     state = _load_state(folder / "checkpoint")
     if state is None:
         state = {"stage": 0, "stages": [], "best": None, "wall_time_s": 0.0, "resumed_from": []}
-        model = _make_td3(hp, env, run_seed(seed))
+        model = _make_td3(hp, env, resumed_seed(seed, 0))
     else:  # resume from the last complete stage
         model = TD3.load(folder / "checkpoint" / "model.zip", env=env, device="cpu")
         model.load_replay_buffer(folder / "checkpoint" / "buffer.pkl")
-        model.set_random_seed(run_seed(seed, state["stage"]))
+        model.set_random_seed(resumed_seed(seed, state["stage"]))
         _note_resume(label, folder / "checkpoint", state, n_stages)
     _stage_loop(
         model, folder, state, n_stages, budget["stage_steps"], val_env, f"run {seed} setup I", progress
@@ -326,7 +322,7 @@ def setup_ii(
     _write_config(folder, card, method, seed, budget, hp, helper=helper if with_help else None)
     env = gym.make(card.id, human=helper) if with_help else gym.make(card.id)
     val_env = gym.make(card.id)
-    stage_seed = run_seed(seed, 10_000 + (1 if with_help else 2))
+    stage_seed = resumed_seed(seed, 10_000 + (1 if with_help else 2))
     state = _load_state(folder / "checkpoint")
     cls = HumanTD3 if with_help else TD3
     if state is None:
@@ -350,7 +346,7 @@ def setup_ii(
     else:
         model = cls.load(folder / "checkpoint" / "model.zip", env=env, device="cpu")
         model.load_replay_buffer(folder / "checkpoint" / "buffer.pkl")
-        model.set_random_seed(run_seed(seed, 20_000 + state["stage"]))
+        model.set_random_seed(resumed_seed(seed, 20_000 + state["stage"]))
         _note_resume(label, folder / "checkpoint", state, budget["help_stages"])
 
     def effort(m: Any) -> dict[str, Any]:

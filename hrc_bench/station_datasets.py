@@ -53,12 +53,12 @@ import numpy as np
 from hrc_bench.cards import load_card, slug
 from hrc_bench.datasets import DatasetMissingError, datasets_root
 from hrc_bench.envs.station_assist import STATIONS, StationAssistEnv, route_clearance
+from hrc_bench.evaluation.seeding import JITTER_STREAM
 from hrc_bench.humans.assembler import AssemblerProfile, JoystickDemonstrator, get_assembler_profile
 from hrc_bench.io import atomic_write_bytes
 
 FORMAT = "hrc-bench/station-demo/1"
 DATASET_VERSION = 2  # the file name's -vN; bumped when a recording changes (see the version history)
-JITTER_STREAM = 0x4A495454  # the demonstrator's station jitter: a separate stream of the round seed
 SITTING = "sitting"
 """The name of the sitting budget's demonstration (and of its ``--tier``), stored beside D1..D4."""
 MAX_ROUNDS = 100  # round r of demonstration i has seed 100 * seeds[i] + r: more would reach the next one's

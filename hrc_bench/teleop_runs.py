@@ -60,6 +60,7 @@ import numpy as np
 from hrc_bench import run_log
 from hrc_bench.cards import CardError, TaskCard, load_card, slug
 from hrc_bench.dtw import training_score
+from hrc_bench.evaluation.seeding import DEMO_SALT, derived_seed, resumed_seed
 from hrc_bench.io import atomic_write_json, atomic_write_text
 from hrc_bench.protocol import (
     action_log,
@@ -154,11 +155,6 @@ def resolve_budget(
     return values
 
 
-def run_seed(seed: int, steps: int = 0) -> int:
-    """The random seed of a run's training from ``steps`` on (a resumed run is reseeded there)."""
-    return int(np.random.SeedSequence([seed, steps]).generate_state(1)[0] % (2**31))
-
-
 def hyperparameters(env_id: str, algo: str = ALGO) -> dict[str, Any]:
     """tqc_her's entry for ``env_id``; for tqc_her_plain the same without its demonstration keys."""
     if algo not in ALGOS:
@@ -183,10 +179,6 @@ def _train_env(env_id: str, hp: dict[str, Any]) -> gym.Env:
     )
 
 
-DEMO_SALT = 77_000
-"""Salt of the demonstrations' reset seeds, ``SeedSequence([seed, DEMO_SALT, i])``: not an eval seed's."""
-
-
 def model_class(hp: dict[str, Any]) -> Any:
     """TQC, or :class:`~hrc_bench.algos.tqc_demo.DemoTQC` where the hyperparameters give demonstrations."""
     if hp.get("demonstrations", 0):
@@ -201,7 +193,7 @@ def model_class(hp: dict[str, Any]) -> Any:
 def demonstrations(env_id: str, hp: dict[str, Any], n: int, seed: int) -> list[Any]:
     """``n`` successful episodes of the scripted guidance (control="agent", the training env's reward).
 
-    Episode ``i`` is reset from ``SeedSequence([seed, DEMO_SALT, j])``, ``j`` counting the episodes
+    Episode ``i`` is reset from ``derived_seed(seed, DEMO_SALT, j)``, ``j`` counting the episodes
     drawn; a failed one is drawn again, up to ``3 n`` draws (a one-line error if fewer succeed).
     """
     from hrc_bench.algos.tqc_demo import DemoEpisode
@@ -212,7 +204,7 @@ def demonstrations(env_id: str, hp: dict[str, Any], n: int, seed: int) -> list[A
     for j in range(3 * n):
         if len(out) == n:
             break
-        obs, _ = env.reset(seed=int(np.random.SeedSequence([seed, DEMO_SALT, j]).generate_state(1)[0]))
+        obs, _ = env.reset(seed=derived_seed(seed, DEMO_SALT, j))
         rows: list[tuple[Any, ...]] = []
         done, info = False, dict[str, Any]()
         while not done:
@@ -386,7 +378,7 @@ def train(
             # HER ends the episode the checkpoint cut off (SB3 warns of it); the env is reset on resume.
             warnings.filterwarnings("ignore", "The last trajectory in the replay buffer will be truncated")
             model.load_replay_buffer(ckpt / "buffer.pkl")
-        model.set_random_seed(run_seed(seed, state["steps"]))
+        model.set_random_seed(resumed_seed(seed, state["steps"]))
         state["resumed_at"].append(state["steps"])
         point = run_log.resumed(
             f"{algo} seed {seed}",
@@ -397,7 +389,7 @@ def train(
         )
         state.setdefault("resumed_from", []).append(point)  # older checkpoints lack the list
     else:
-        model = make_model(hp, env, steps, run_seed(seed), demos)
+        model = make_model(hp, env, steps, resumed_seed(seed, 0), demos)
         state = {"steps": 0, "wall_time_s": 0.0, "resumed_at": [], "resumed_from": [], "curve": []}
         if demos:  # the scripted guidance's episodes, in the buffer before any step
             start = time.perf_counter()

@@ -38,6 +38,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from hrc_bench.algos.demo_replay import Demonstrations
+from hrc_bench.evaluation.seeding import epoch_seed
 
 __all__ = [
     "BehaviourCloning",
@@ -318,11 +319,6 @@ def load_offline_data(
     return stored
 
 
-def _epoch_seed(seed: int | None, n_updates: int) -> int:
-    """A seed for the epoch that starts after ``n_updates`` gradient steps, from the model's seed."""
-    return int(np.random.SeedSequence([0 if seed is None else seed, n_updates]).generate_state(1)[0])
-
-
 def train_offline(
     model: OffPolicyAlgorithm,
     gradient_steps: int,
@@ -365,7 +361,7 @@ def train_offline(
     with tqdm(total=gradient_steps, desc="offline", unit="step", disable=not progress_bar) as bar:
         while done < gradient_steps:
             chunk = min(epoch_length, gradient_steps - done)
-            set_random_seed(_epoch_seed(model.seed, model._n_updates), using_cuda=model.device.type == "cuda")
+            set_random_seed(epoch_seed(model.seed, model._n_updates), using_cuda=model.device.type == "cuda")
             model._current_progress_remaining = max(0.0, 1.0 - model._n_updates / max(total, 1))
             model.train(gradient_steps=chunk, batch_size=batch_size)
             done += chunk

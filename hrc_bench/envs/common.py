@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from hrc_bench.evaluation.seeding import HUMAN_STREAM
 from hrc_bench.humans.ranges import check_range, short_repr
 
 __all__ = [
@@ -36,7 +37,6 @@ __all__ = [
 
 # Salt of the human's random stream: derived from the same seed as the world's, but separate,
 # so policies evaluated on one seed face the same person (common random numbers).
-HUMAN_STREAM = 0x48524332
 
 
 def human_rng(seed: int, salt: int = HUMAN_STREAM) -> np.random.Generator:

@@ -12,6 +12,7 @@ from gymnasium import spaces
 
 from hrc_bench.envs import common
 from hrc_bench.envs.station_render import REST, TRAY_SLOTS, StationRenderer, chassis_view
+from hrc_bench.evaluation.seeding import STATION_HUMAN_STREAM
 from hrc_bench.humans.assembler import (
     SUBASSEMBLY_PARTS,
     AssemblerProfile,
@@ -34,7 +35,7 @@ STARTS = ("home", "random")
 
 # Salt of the human's random stream: derived from the same seed as the world's, but separate,
 # so policies evaluated on one seed face the same person (common random numbers).
-HUMAN_STREAM = 0x53544153
+HUMAN_STREAM = STATION_HUMAN_STREAM
 
 
 def human_rng(seed: int) -> np.random.Generator:

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from hrc_bench.evaluation.seeding import DEMONSTRATOR_STREAM
 from hrc_bench.humans.ranges import check_range, in_range, is_integer, short_repr
 
 SUBASSEMBLIES = ("left wheels", "right wheels", "front bumper", "rear bumper")
@@ -35,7 +36,6 @@ PARTS = ("wheel FL", "wheel RL", "wheel FR", "wheel RR", "front bumper", "rear b
 SUBASSEMBLY_PARTS = ((0, 1), (2, 3), (4,), (5,))
 """The parts of each sub-assembly, installed in this order."""
 
-DEMONSTRATOR_STREAM = 0x44454D4F  # the demonstrator's own noise: a separate stream of the episode seed
 
 PHASES = ("fetch", "carry", "wait", "to_work", "work", "done")
 

@@ -1,0 +1,1 @@
+"""Evaluation: the protocol's seeds (more of the protocol moves here with issue 27)."""
