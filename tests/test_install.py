@@ -27,6 +27,10 @@ env = gym.make("HRC/WarehouseCollect-v0", human="casual")  # its MuJoCo model sh
 env.reset(seed=0)
 env.step(env.action_space.sample())
 load_hyperparams("td3", "HRC/WarehouseCollect-v0")
+for env_id in sorted(k for k in gym.registry if k.startswith("HRC/")):  # every task's modules ship
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
 print("ok")
 """
 
@@ -65,6 +69,9 @@ def test_wheel_ships_cards_and_works(tmp_path):
     assert "hrc_bench/hyperparams/dqfd.toml" in names
     assert "hrc_bench/envs/assets/warehouse_collect.xml" in names
     assert "hrc_bench/tasks/warehouse_collect.toml" in names
+    # pyproject's package list is explicit: every module of the source tree must be in the wheel
+    modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "hrc_bench").rglob("*.py")}
+    assert modules - set(names) == set(), "modules missing from the wheel: add their package to pyproject"
     target = tmp_path / "site"
     install = subprocess.run(
         [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
