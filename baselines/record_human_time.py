@@ -28,8 +28,8 @@ from typing import Any
 
 from hrc_bench.cards import load_card
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import ResultsError, load_results
 from hrc_bench.protocol import git_commit
+from hrc_bench.results.schema import ResultsError, load_results
 
 
 def card_minutes(data: dict[str, Any]) -> tuple[float | None, str]:

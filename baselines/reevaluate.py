@@ -84,7 +84,7 @@ def reevaluate(path: Path, runs: Path) -> Path:
     from hrc_bench.cards import load_card
     from hrc_bench.io import atomic_write_json
     from hrc_bench.protocol import evaluate, git_commit
-    from hrc_bench.submissions import read
+    from hrc_bench.results.submissions import read
 
     results = read(path)
     data = json.loads(path.read_text(encoding="utf-8"))

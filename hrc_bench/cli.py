@@ -249,8 +249,8 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
 
 
 def cmd_validate(args: argparse.Namespace) -> None:
-    from hrc_bench.leaderboard import ResultsError
-    from hrc_bench.submissions import validate
+    from hrc_bench.results.schema import ResultsError
+    from hrc_bench.results.submissions import validate
 
     failed = []
     for path in args.files:
@@ -266,7 +266,7 @@ def cmd_validate(args: argparse.Namespace) -> None:
 
 
 def cmd_submit(args: argparse.Namespace) -> None:
-    from hrc_bench.submissions import submit
+    from hrc_bench.results.submissions import submit
 
     path = submit(
         args.results,
@@ -287,9 +287,9 @@ def cmd_submit(args: argparse.Namespace) -> None:
 def cmd_verify(args: argparse.Namespace) -> None:
     from tqdm.auto import tqdm
 
-    from hrc_bench.leaderboard import ResultsError
-    from hrc_bench.submissions import validate
-    from hrc_bench.verify import verify_results, write_stamp
+    from hrc_bench.results.schema import ResultsError
+    from hrc_bench.results.submissions import validate
+    from hrc_bench.results.verify import verify_results, write_stamp
 
     failed = 0
     for path in args.files:
@@ -477,7 +477,8 @@ def cmd_compare(args: argparse.Namespace) -> None:
 
 
 def cmd_leaderboard(args: argparse.Namespace) -> None:
-    from hrc_bench.leaderboard import SubmissionsError, build_leaderboard
+    from hrc_bench.leaderboard import build_leaderboard
+    from hrc_bench.results.submissions import SubmissionsError
 
     headlines: list[str] = []
     try:
@@ -727,7 +728,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     user_errors: tuple[type[BaseException], ...] = (UsageError, CardError, FileNotFoundError, FileExistsError)
     try:
-        from hrc_bench.leaderboard import ResultsError
+        from hrc_bench.results.schema import ResultsError
 
         user_errors += (ResultsError,)
     except ImportError:

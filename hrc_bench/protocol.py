@@ -28,8 +28,8 @@ from tqdm.auto import tqdm
 import hrc_bench
 from hrc_bench.cards import TaskCard, load_card
 from hrc_bench.evaluation.seeding import episode_seed
+from hrc_bench.results.schema import SCHEMA
 
-RESULTS_SCHEMA = "hrc-bench/results/1"
 __all__ = ["episode_seed"]  # re-exported: its home is hrc_bench.evaluation.seeding
 
 
@@ -385,7 +385,7 @@ def results_file(
     if human_minutes is not None:
         training["human_minutes"] = round(float(human_minutes), 2)
     return {
-        "schema": RESULTS_SCHEMA,
+        "schema": SCHEMA,
         "meta": {
             "method": method,
             "task": task,

@@ -41,7 +41,7 @@ from hrc_bench.scoring import (
 
 if TYPE_CHECKING:
     from hrc_bench.cards import TaskCard
-    from hrc_bench.leaderboard import Results
+    from hrc_bench.results.schema import Results
 
 CONFIDENCE = 0.95
 HUMAN_METRIC_WORDS = (

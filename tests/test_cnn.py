@@ -201,7 +201,7 @@ def test_baseline_script_at_smoke_budget(tmp_path, capsys, monkeypatch):
     folder, no results file); it learns: the loss falls well below what the label frequencies alone
     give, and validation beats always answering the commonest label. Then again without it: the seed
     reused, accuracy reported, results written."""
-    from hrc_bench.leaderboard import load_results
+    from hrc_bench.results.schema import load_results
 
     sd.build(SMALL, ["D1", "D3", "D4"])  # the split the script uses by default (D2 is not read)
     monkeypatch.setenv("HRC_BENCH_RAY_NODE_ID", "node-2")
@@ -244,7 +244,7 @@ def test_baseline_script_at_smoke_budget(tmp_path, capsys, monkeypatch):
 
 
 def test_reference_policies_write_results(tmp_path, capsys):
-    from hrc_bench.leaderboard import load_results
+    from hrc_bench.results.schema import load_results
 
     assert (
         _run_script(["--task", SMALL, "--reference", "oracle", "--out", str(tmp_path), "--no-progress"]) == 0

@@ -16,9 +16,9 @@ from hrc_bench.anchors import measure_anchors
 from hrc_bench.cards import load_card
 from hrc_bench.envs import cobot_pick_place as cpp
 from hrc_bench.humans.gesture_supervisor import GestureSupervisorProfile
-from hrc_bench.leaderboard import load_results
 from hrc_bench.policies import ScriptedPickPlace, builtin_policy
 from hrc_bench.protocol import run_episode
+from hrc_bench.results.schema import load_results
 
 TASK = "HRC/CobotPickPlace-v0"
 SUBMISSIONS = Path(__file__).resolve().parents[1] / "leaderboards" / "submissions"

@@ -16,8 +16,9 @@ import torch as th
 import hrc_bench  # noqa: F401
 from hrc_bench import cobot_datasets
 from hrc_bench.cards import load_card
-from hrc_bench.leaderboard import build_leaderboard, load_results
+from hrc_bench.leaderboard import build_leaderboard
 from hrc_bench.policies import ScriptedPickPlace
+from hrc_bench.results.schema import load_results
 from hrc_bench.runs import load_hyperparams
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -19,9 +19,10 @@ import pytest
 from hrc_bench.cards import load_card
 from hrc_bench.cli import main
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import MAX_NAME, ResultsError, SubmissionsError, build_leaderboard
-from hrc_bench.submissions import validate
-from hrc_bench.verify import verify_results, write_stamp
+from hrc_bench.leaderboard import build_leaderboard
+from hrc_bench.results.schema import MAX_NAME, ResultsError
+from hrc_bench.results.submissions import SubmissionsError, validate
+from hrc_bench.results.verify import verify_results, write_stamp
 
 # the protocol's episodes of one LetterAssembly policy: eval seeds x test humans x products x episodes
 _LETTER = load_card("HRC/LetterAssembly-v0")

@@ -19,9 +19,10 @@ import pytest
 from hrc_bench.cards import BUDGET_TIERS, CardError, load_card, parse_card
 from hrc_bench.cli import main
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import ResultsError, cost_columns, load_results
+from hrc_bench.leaderboard import cost_columns
 from hrc_bench.protocol import results_file
-from hrc_bench.submissions import validate
+from hrc_bench.results.schema import ResultsError, load_results
+from hrc_bench.results.submissions import validate
 
 ROOT = Path(__file__).resolve().parent.parent
 PUBLISHED = ROOT / "leaderboards" / "submissions"

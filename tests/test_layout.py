@@ -15,10 +15,6 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "hrc_bench"
 
 KNOWN_CYCLES = {
-    frozenset({"leaderboard", "submissions"}),
-    frozenset({"leaderboard", "verify"}),
-    frozenset({"leaderboard", "submissions", "verify"}),
-    frozenset({"leaderboard", "suite"}),
     frozenset({"cli", "sweep"}),
 }
 """Each cycle as the set of its modules (under ``hrc_bench``), to be broken by issue 27's layout."""
@@ -92,6 +88,23 @@ def test_the_import_cycles_are_only_the_known_ones():
     gone = sorted(sorted(c) for c in KNOWN_CYCLES - found)
     assert not new, f"new import cycle(s) among hrc_bench modules: {new}"
     assert not gone, f"cycle(s) no longer there: take them off KNOWN_CYCLES: {gone}"
+
+
+RESULTS_MAY_IMPORT = {"", "cards", "io", "scoring", "protocol", "evaluation", "evaluation.seeding"}
+"""What the results package may import besides itself: the layers below it, never the leaderboard."""
+
+
+def test_the_results_package_imports_only_the_layers_below_it():
+    edges = graph()
+    up = {
+        f"{m} -> {t}"
+        for m in edges
+        if m.startswith("results")
+        for t in edges[m]
+        if not t.startswith("results") and t not in RESULTS_MAY_IMPORT
+    }
+    assert not up, f"the results package imports what is above it: {sorted(up)}"
+    assert any(m.startswith("results.") for m in edges)  # the package is there to check
 
 
 def test_the_cycle_finder_sees_a_cycle_held_apart_by_an_import_inside_a_function(tmp_path):

@@ -12,15 +12,9 @@ import pytest
 
 from hrc_bench.cards import load_card
 from hrc_bench.io import atomic_write_json, atomic_write_text
-from hrc_bench.leaderboard import (
-    ResultsError,
-    build_leaderboard,
-    load_results,
-    parse_results,
-    score_files,
-    slug,
-)
+from hrc_bench.leaderboard import build_leaderboard, score_files, slug
 from hrc_bench.protocol import episodes, package_versions, results_file
+from hrc_bench.results.schema import ResultsError, load_results, parse_results
 
 TASK = "HRC/LetterAssembly-v0"
 CARD = load_card(TASK)

@@ -61,7 +61,7 @@ def test_variant_evaluates_its_own_products():
 
 def test_results_file_metadata():
     res = protocol.results_file([], method="m", task="HRC/LetterAssembly-v0", budget="smoke", train_seeds=[0])
-    assert res["schema"] == protocol.RESULTS_SCHEMA
+    assert res["schema"] == "hrc-bench/results/1"  # the format's name: a literal, as users write it
     assert {"method", "packages", "commit", "command", "hardware", "wall_time_s", "created"} <= set(
         res["meta"]
     )

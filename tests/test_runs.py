@@ -123,6 +123,6 @@ def test_run_resumes_after_a_crash(tmp_path, monkeypatch, capsys):
     assert times["train_time_this_attempt_s"] == 0.0
     assert times["wall_time_this_attempt_s"] == results["training"]["elapsed_s"]
 
-    from hrc_bench.leaderboard import load_results
+    from hrc_bench.results.schema import load_results
 
     load_results(path)

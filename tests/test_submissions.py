@@ -13,15 +13,16 @@ import numpy as np
 import pytest
 
 import hrc_bench
-from hrc_bench import submissions
 from hrc_bench.cards import load_card
 from hrc_bench.cli import main
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import ResultsError, build_leaderboard
+from hrc_bench.leaderboard import build_leaderboard
 from hrc_bench.policies import RandomPolicy
 from hrc_bench.protocol import evaluate, results_file
-from hrc_bench.submissions import safe_name, submit, validate
-from hrc_bench.verify import is_verified, spot_check, verify_results, write_stamp
+from hrc_bench.results import submissions
+from hrc_bench.results.schema import ResultsError
+from hrc_bench.results.submissions import safe_name, submit, validate
+from hrc_bench.results.verify import is_verified, spot_check, verify_results, write_stamp
 
 # the protocol's episodes of one LetterAssembly policy: eval seeds x test humans x products x episodes
 _LETTER = load_card("HRC/LetterAssembly-v0")

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from hrc_bench.leaderboard import build_leaderboard, load_results
+from hrc_bench.leaderboard import build_leaderboard
+from hrc_bench.results.schema import load_results
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = "HRC/TeleopAssist-v0"

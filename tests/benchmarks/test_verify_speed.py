@@ -25,8 +25,8 @@ from hrc_bench.cards import load_card
 from hrc_bench.io import atomic_write_json
 from hrc_bench.policies import RandomPolicy
 from hrc_bench.protocol import episode_seed, evaluate, results_file
-from hrc_bench.submissions import read
-from hrc_bench.verify import verify_results
+from hrc_bench.results.submissions import read
+from hrc_bench.results.verify import verify_results
 
 TARGET = 0.90
 FLOOR = 0.75  # a busy shared CI machine may not reach the target; below this is a regression

@@ -3,7 +3,7 @@
 The envs are deterministic from a reset seed, so an episode record's ``actions`` (see
 :func:`hrc_bench.protocol.action_log`) replayed from ``episode_seed(eval_seed, episode)`` with
 the record's human profile, condition and the env kwargs the task card lets it carry
-(:func:`hrc_bench.submissions.check_records` runs first) must give back exactly the recorded
+(:func:`hrc_bench.results.submissions.check_records` runs first) must give back exactly the recorded
 return, length, success and every task metric the env reports in its last ``info``. A
 submission whose numbers were edited fails here.
 
@@ -27,9 +27,9 @@ import gymnasium as gym
 import numpy as np
 
 from hrc_bench.cards import TaskCard, load_card
+from hrc_bench.evaluation.seeding import episode_seed
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import REPLAY_KEYS, Results
-from hrc_bench.protocol import episode_seed
+from hrc_bench.results.schema import REPLAY_KEYS, Results
 from hrc_bench.scoring import REQUIRED_KEYS
 
 STAMP_SCHEMA = "hrc-bench/verified/1"
@@ -159,7 +159,7 @@ def verify_results(
     only: Collection[int] | None = None,
 ) -> Report:
     """Replay every record of a results file (or the indices in ``only``); the report lists each difference."""
-    from hrc_bench.submissions import check_records, read
+    from hrc_bench.results.submissions import check_records, read
 
     if not isinstance(results, Results):
         results = read(results)  # untrusted input: size and depth limits first
@@ -254,9 +254,9 @@ def stamp_path(submission: str | Path, stamps_dir: str | Path | None = None) -> 
 def write_stamp(report: Report, stamps_dir: str | Path | None = None) -> Path:
     """Record a passed verification of this exact file (its SHA-256) for the leaderboard.
 
-    Only a file that also passes the whole of :func:`hrc_bench.submissions.validate` gets one.
+    Only a file that also passes the whole of :func:`hrc_bench.results.submissions.validate` gets one.
     """
-    from hrc_bench.submissions import validate
+    from hrc_bench.results.submissions import validate
 
     if not report.ok:
         raise ValueError(f"{report.path}: only a verified file gets a stamp ({report.summary()})")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import re
 from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlparse
@@ -23,8 +24,8 @@ import numpy as np
 import hrc_bench
 from hrc_bench.cards import CardError, TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import MAX_NAME, Results, ResultsError, check_protocol, parse_results, shown
 from hrc_bench.protocol import episodes, eval_humans
+from hrc_bench.results.schema import MAX_NAME, Results, ResultsError, is_number, parse_results, shown
 
 MAX_BYTES = 32 * 1024 * 1024
 """Largest results file accepted (the biggest published one, with action logs, is a few MB)."""
@@ -35,6 +36,69 @@ MIN_TRAIN_SEEDS = {"full": 3, "sitting": 5, "smoke": 1}
 headline ``sitting`` tier 5, so that its confidence intervals can separate methods)."""
 MATCHED_PACKAGES = ("hrc-bench", "gymnasium")
 """Packages whose major.minor version must match this checkout's (the envs' dynamics and API)."""
+
+
+class SubmissionsError(ResultsError):
+    """Some submissions fail validation: ``errors`` has one line per failing file."""
+
+    def __init__(self, errors: Sequence[str], total: int) -> None:
+        self.errors = list(errors)
+        super().__init__(
+            f"{len(self.errors)} of {total} submissions fail validation, so no table was written; "
+            f"first: {self.errors[0]}"
+        )
+
+
+def check_protocol(results: Results, card: TaskCard) -> None:
+    """A leaderboard entry follows the card's evaluation protocol: revision, eval seeds, test humans."""
+    name = results.path
+    revision = results.records[0]["protocol_revision"]
+    if revision != card.revision:
+        raise ResultsError(
+            f"{name}: records are of protocol revision {revision} but {card.id} is at revision "
+            f"{card.revision}; re-evaluate under the current protocol or move the file out of submissions"
+        )
+    humans = card.evaluation_humans()
+    wanted = {(e, h) for e in card.eval_seeds for h in humans}
+    covered: dict[tuple[str, Any], set[tuple[int, str]]] = {}
+    for i, r in enumerate(results.records):
+        if (r["eval_seed"], r["human"]) not in wanted:
+            raise ResultsError(
+                f"{name}: records[{i}] is of eval_seed {r['eval_seed']} and human {r['human']!r}; "
+                f"the protocol evaluates on eval_seeds {list(card.eval_seeds)} and {'evaluation' if card.eval_humans else 'test'} humans "
+                f"{list(humans)}"
+            )
+        covered.setdefault((r["policy"], r["train_seed"]), set()).add((r["eval_seed"], r["human"]))
+    for (policy, train_seed), pairs in sorted(covered.items(), key=str):
+        if pairs != wanted:
+            e, h = sorted(wanted - pairs)[0]
+            raise ResultsError(
+                f"{name}: policy {policy!r} train_seed {train_seed} has no episodes on eval_seed {e} with "
+                f"human {h!r}; a leaderboard run is evaluated on every eval seed and evaluation human"
+            )
+    check_human_minutes(results, card)
+
+
+def check_human_minutes(results: Results, card: TaskCard) -> None:
+    """``training.human_minutes``, where a file records it, is minutes within its tier's limit.
+
+    A tier is defined by the person's time it allows (the card's ``[protocol.human_minutes]``): a
+    file cannot claim the ``sitting`` tier for training that took a person longer.
+    """
+    if "human_minutes" not in (results.training or {}):
+        return
+    value = (results.training or {})["human_minutes"]
+    budget = results.meta["budget"]
+    limit = card.human_minutes_limit(budget)
+    if not is_number(value) or value < 0:
+        raise ResultsError(
+            f"{results.path}: training.human_minutes must be a non-negative number of minutes, got {shown(value)}"
+        )
+    if limit is not None and value > limit:
+        raise ResultsError(
+            f"{results.path}: training.human_minutes is {value:g} but the {budget!r} budget of {card.id} allows "
+            f"at most {limit:g} minutes of a person's time; file it under a larger budget"
+        )
 
 
 def _depth(value: Any, limit: int) -> int:
