@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from hrc_bench import run_log
-from hrc_bench.cli import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
+from hrc_bench.training.arguments import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
 
 REFERENCES = {
     "hold": "Always hold (the robot never moves)",

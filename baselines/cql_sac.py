@@ -75,8 +75,8 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.logger import KVWriter, Logger
 
 from hrc_bench import run_log
-from hrc_bench.cli import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
 from hrc_bench.evaluation.seeding import epoch_seed
+from hrc_bench.training.arguments import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
 
 METHODS = {"cql_sac": "CQL-SAC", "sac": "SAC offline", "bc": "Behaviour cloning"}
 SUB_TASKS = ("pick", "place")

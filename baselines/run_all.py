@@ -26,9 +26,9 @@ import sys
 import time
 from pathlib import Path
 
-from hrc_bench.cli import parse_seeds
 from hrc_bench.engine import Job, JobError, plan_listing, run_plan, summary_table
 from hrc_bench.sweep import per_seed
+from hrc_bench.training.arguments import parse_seeds
 
 LETTER = "HRC/LetterAssembly-v0"
 WAREHOUSE = "HRC/WarehouseCollect-v0"

@@ -20,7 +20,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from hrc_bench.cli import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
+from hrc_bench.training.arguments import EXIT_USAGE, UsageError, add_run_arguments, parse_seeds
 
 
 def main(argv: list[str] | None = None) -> int:

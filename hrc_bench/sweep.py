@@ -59,7 +59,7 @@ class Grid:
 
 
 def _seeds(value: Any, where: str) -> tuple[int, ...]:
-    from hrc_bench.cli import parse_seeds
+    from hrc_bench.training.arguments import parse_seeds
 
     if isinstance(value, str):
         return tuple(parse_seeds(value))

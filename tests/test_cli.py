@@ -7,7 +7,8 @@ import json
 import pytest
 
 from hrc_bench.cards import load_card
-from hrc_bench.cli import UsageError, main, parse_seeds
+from hrc_bench.cli import main
+from hrc_bench.training.arguments import UsageError, parse_seeds
 
 TASK = "HRC/LetterAssembly-v0"
 

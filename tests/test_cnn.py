@@ -329,7 +329,7 @@ def test_sitting_budget_trains_on_the_sitting_demonstration():
     ],
 )
 def test_sitting_budget_bad_split_one_line_error(budget, demos, val, match, capsys):
-    from hrc_bench.cli import UsageError
+    from hrc_bench.training.arguments import UsageError
 
     cnn = _script()
     with pytest.raises(UsageError, match=match):

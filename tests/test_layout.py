@@ -1,9 +1,9 @@
-"""The package's import structure, read from the source (nothing is imported): issue 27's ratchet.
+"""The package's import structure, read from the source (nothing is imported): issue 27's rules.
 
 Every ``import`` statement counts, those inside functions and under ``TYPE_CHECKING`` included: a
-cycle held apart by an import inside a function is still a cycle. The known cycles and the scripts
-that still import the CLI are listed here; the tests fail when one appears that is not listed, and
-when a listed one is gone (then take it off the list), so the lists only shrink.
+cycle held apart by an import inside a function is still a cycle. There is none; no module
+imports another's private name; no script imports the CLI (their shared arguments are in
+``hrc_bench.training.arguments``); the results package imports nothing above it.
 """
 
 from __future__ import annotations
@@ -13,14 +13,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "hrc_bench"
-
-KNOWN_CYCLES = {
-    frozenset({"cli", "sweep"}),
-}
-"""Each cycle as the set of its modules (under ``hrc_bench``), to be broken by issue 27's layout."""
-
-SCRIPTS_IMPORTING_THE_CLI = {"cnn", "cql_sac", "dqfd", "run_all", "td3", "td3_human", "tqc_her"}
-"""Scripts of ``baselines/`` that import ``hrc_bench.cli`` (their shared arguments belong in a training package)."""
 
 
 def module_name(path: Path) -> str:
@@ -82,12 +74,10 @@ def cycles(edges: dict[str, set[str]]) -> set[frozenset[str]]:
     return found
 
 
-def test_the_import_cycles_are_only_the_known_ones():
-    found = cycles(graph())
-    new = sorted(sorted(c) for c in found - KNOWN_CYCLES)
-    gone = sorted(sorted(c) for c in KNOWN_CYCLES - found)
-    assert not new, f"new import cycle(s) among hrc_bench modules: {new}"
-    assert not gone, f"cycle(s) no longer there: take them off KNOWN_CYCLES: {gone}"
+def test_there_is_no_import_cycle():
+    found = sorted(sorted(c) for c in cycles(graph()))
+    assert not found, f"import cycle(s) among hrc_bench modules: {found}"
+    assert len(graph()) > 50  # the graph is read: every module of the package
 
 
 RESULTS_MAY_IMPORT = {"", "cards", "io", "scoring", "protocol", "evaluation", "evaluation.seeding"}
@@ -129,18 +119,17 @@ def test_no_module_imports_a_private_name_of_another():
     assert not private, f"private names imported across modules: {private}"
 
 
-def test_the_scripts_that_import_the_cli_are_only_the_known_ones():
+def test_no_script_imports_the_cli():
+    scripts = sorted((ROOT / "baselines").glob("*.py"))
     found = {
         path.stem
-        for path in (ROOT / "baselines").glob("*.py")
+        for path in scripts
         if any(
             target == "hrc_bench.cli" or (target == "hrc_bench" and "cli" in names)
             for target, names in imports(path, None)
         )
     }
-    assert found <= SCRIPTS_IMPORTING_THE_CLI, (
-        f"new script(s) importing the CLI: {sorted(found - SCRIPTS_IMPORTING_THE_CLI)}"
+    assert not found, (
+        f"script(s) importing the CLI (take the shared arguments from hrc_bench.training): {sorted(found)}"
     )
-    assert found >= SCRIPTS_IMPORTING_THE_CLI, (
-        f"no longer importing the CLI: take them off the list: {sorted(SCRIPTS_IMPORTING_THE_CLI - found)}"
-    )
+    assert len(scripts) > 5
