@@ -26,6 +26,7 @@ import sys
 import time
 from pathlib import Path
 
+from hrc_bench.cards import BUDGET_TIERS
 from hrc_bench.engine import Job, JobError, plan_listing, run_plan, summary_table
 from hrc_bench.sweep import per_seed
 from hrc_bench.training.arguments import parse_seeds
@@ -288,7 +289,7 @@ def _cores() -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--budget", default="smoke", choices=["smoke", "sitting", "full"])
+    parser.add_argument("--budget", default="smoke", choices=BUDGET_TIERS)
     parser.add_argument(
         "--jobs", type=int, default=None, help="CPUs of the local Ray instance (default: one per core)"
     )

@@ -14,11 +14,20 @@ from pathlib import Path
 from typing import Any
 
 SCHEMA = 1
-BUDGET_TIERS = ("smoke", "sitting", "full")
+SMOKE, SITTING, FULL = "smoke", "sitting", "full"
+"""The tiers' names; ``sitting`` is also the one budget with datasets of its own (CobotPickPlace's and
+StationAssist's demonstrations of one sitting; ``smoke`` and ``full`` train on the full datasets)."""
+BUDGET_TIERS = (SMOKE, SITTING, FULL)
 """The training-budget tiers every task card has, smallest first: ``smoke`` checks the pipeline (CI),
 ``sitting`` is the interaction one person gives in about 30 minutes at the study's pace (the
 headline), ``full`` the asymptote."""
-TABLE_ORDER = {tier: i for i, tier in enumerate(("sitting", "full", "smoke", "none"))}
+HEADLINE_TIER = SITTING
+"""The tier the leaderboard leads with."""
+UNTRAINED = "none"
+"""A results file's ``meta.budget`` for a policy that is not trained (a reference: random, scripted, people)."""
+BUDGETS = (*BUDGET_TIERS, UNTRAINED)
+"""Every value of a results file's ``meta.budget``."""
+TABLE_ORDER = {tier: i for i, tier in enumerate((HEADLINE_TIER, FULL, SMOKE, UNTRAINED))}
 """How tables order results by budget: the headline ``sitting`` first, the ``full`` asymptote, ``smoke``,
 then ``none`` (untrained policies)."""
 

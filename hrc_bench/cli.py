@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from hrc_bench.cards import BUDGET_TIERS
+from hrc_bench.cards import BUDGET_TIERS, BUDGETS, UNTRAINED
 from hrc_bench.training.arguments import EXIT_USAGE, UsageError, parse_seeds
 
 # -- commands ------------------------------------------------------------------------------------------------
@@ -539,8 +539,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--train-seeds", default=None, help="train seeds of the --policy values, e.g. 0-2")
     p.add_argument(
         "--budget",
-        default="none",
-        choices=(*BUDGET_TIERS, "none"),
+        default=UNTRAINED,
+        choices=BUDGETS,
         help="the task card's budget tier the policy was trained at (none: not trained)",
     )
     p.add_argument(

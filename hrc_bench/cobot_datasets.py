@@ -45,7 +45,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from hrc_bench.cards import BUDGET_TIERS, TaskCard, load_card, slug
+from hrc_bench.cards import BUDGET_TIERS, SITTING, TaskCard, load_card, slug
 from hrc_bench.datasets import DatasetMissingError, create_from_buffers, datasets_root, staged_build
 from hrc_bench.evaluation.seeding import NOISE_STREAM
 from hrc_bench.policies import ScriptedPickPlace
@@ -58,8 +58,6 @@ SOURCES = {"expert": ("expert",), "noisy": ("noisy",), "mixed": ("expert", "nois
 """Where each tier's episodes come from, in turn."""
 SEED_BLOCK = 10_000
 MAX_FAILED_TRIES = 100
-SITTING = "sitting"
-"""The one budget with datasets of its own; ``smoke`` and ``full`` train on the full datasets."""
 
 
 @dataclass(frozen=True)

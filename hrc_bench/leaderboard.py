@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from hrc_bench.cards import TABLE_ORDER, CardError, TaskCard, load_card, slug
+from hrc_bench.cards import HEADLINE_TIER, TABLE_ORDER, UNTRAINED, CardError, TaskCard, load_card, slug
 from hrc_bench.io import atomic_write_text
 from hrc_bench.results.schema import Results, ResultsError, is_int, is_number, load_results
 from hrc_bench.results.submissions import SubmissionsError
@@ -53,7 +53,7 @@ def _summaries(results: Results, card: TaskCard | None, group_by: Sequence[str])
 
 TIER_SECTIONS = (
     (
-        "sitting",
+        HEADLINE_TIER,
         "Headline: after one sitting (`sitting` budget)",
         "What a method reaches with the interaction one person gives in about 30 minutes at the study's "
         "pace (the task card derives the budget from the study).",
@@ -72,11 +72,11 @@ def _ranked(summaries: Iterable[Summary]) -> list[Summary]:
 def tier_sections(ranked: Sequence[Summary]) -> list[tuple[str, str, list[Summary]]]:
     """(title, note, rows) per budget tier, headline first: each tier's rows with the untrained
     reference policies beside them, ranked by IQM; the sitting section is there even while empty."""
-    references = [s for s in ranked if s.budget == "none"]
+    references = [s for s in ranked if s.budget == UNTRAINED]
     sections = []
     for tier, title, note in TIER_SECTIONS:
         rows = [s for s in ranked if s.budget == tier]
-        if not rows and tier != "sitting":
+        if not rows and tier != HEADLINE_TIER:
             continue
         if not rows:
             note = "No method has results at the `sitting` budget yet; the reference policies alone."

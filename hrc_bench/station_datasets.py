@@ -50,7 +50,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from hrc_bench.cards import load_card, slug
+from hrc_bench.cards import SITTING, load_card, slug
 from hrc_bench.datasets import DatasetMissingError, datasets_root
 from hrc_bench.envs.station_assist import STATIONS, StationAssistEnv, route_clearance
 from hrc_bench.evaluation.seeding import JITTER_STREAM
@@ -59,8 +59,6 @@ from hrc_bench.io import atomic_write_bytes
 
 FORMAT = "hrc-bench/station-demo/1"
 DATASET_VERSION = 2  # the file name's -vN; bumped when a recording changes (see the version history)
-SITTING = "sitting"
-"""The name of the sitting budget's demonstration (and of its ``--tier``), stored beside D1..D4."""
 MAX_ROUNDS = 100  # round r of demonstration i has seed 100 * seeds[i] + r: more would reach the next one's
 MIN_HOLD = 6.0
 """Seconds: a stop the robot then holds at least this long (the person works there) is a station stop;

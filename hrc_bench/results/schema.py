@@ -24,12 +24,11 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from hrc_bench.cards import BUDGET_TIERS
+from hrc_bench.cards import BUDGETS
 from hrc_bench.scoring import REQUIRED_KEYS
 
 SCHEMA = "hrc-bench/results/1"
-BUDGETS = (*BUDGET_TIERS, "none")
-"""A results file's ``meta.budget``: a card's tier, or ``none`` for a policy that is not trained."""
+"""The format's name and version, a results file's ``schema``."""
 MAX_STRING_METRIC = 64
 """Longest string a task metric may hold (e.g. a product word); longer ones belong in ``training``."""
 MAX_NAME = 80
