@@ -103,6 +103,8 @@ class TaskCard:
     normalization: dict[str, Any]
     reference: dict[str, Any] = field(default_factory=dict)
     vector_entry_point: str | None = None
+    expert: str = ""
+    """``[task] expert``: the task's scripted expert as ``"module:callable"`` (``builtin:expert``)."""
     condition: str = "product"
     """The reset option that the protocol varies (``product``, ``start``, ...)."""
     conditions: tuple[Any, ...] | None = None
@@ -176,6 +178,15 @@ class TaskCard:
                 f"unknown budget {name!r} for {self.id}; the task card has {sorted(self.budgets)}"
             )
         return self.budgets[name]
+
+
+def _callable_name(value: str, where: str) -> str:
+    module, _, name = value.partition(":")
+    if not (module and name and all(p.isidentifier() for p in (*module.split("."), name))):
+        raise CardError(
+            f'{where} must be "module:callable" (e.g. "hrc_bench.policies:ExpertPolicy"), got {value!r}'
+        )
+    return value
 
 
 def _suite_entries(table: Any, where: str) -> dict[str, str]:
@@ -312,6 +323,7 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         normalization=dict(data.get("normalization", {})),
         reference=dict(data.get("reference", {})),
         vector_entry_point=task.get("vector_entry_point"),
+        expert=_callable_name(_get(task, "expert", str, where), f"{where} expert"),
         condition=protocol.get("condition", "product"),
         conditions=tuple(_get(protocol, "conditions", list, where_p)) if "conditions" in protocol else None,
         eval_humans=_str_list(protocol, "eval_humans", where_p) if "eval_humans" in protocol else None,

@@ -219,19 +219,23 @@ BUILTIN = ("random", "expert")
 
 
 def builtin_policy(name: str, env: Any) -> Any:
-    """A built-in policy by name, for ``hrc-bench evaluate --policy builtin:NAME``."""
+    """A built-in policy by name, for ``hrc-bench evaluate --policy builtin:NAME``.
+
+    ``expert`` is the task card's ``[task] expert`` (``"module:callable"``), found from the env's id:
+    ``env`` must come from ``gym.make``.
+    """
     if name == "random":
         return RandomPolicy(env.action_space)
     if name == "expert":
-        if hasattr(env.unwrapped, "remaining_boxes"):
-            return ScriptedCollector()
-        if hasattr(env.unwrapped, "teleop_task"):  # TeleopAssist: the expert guidance
-            return ScriptedTeleopGuidance()
-        if hasattr(env.unwrapped, "episode_phase"):  # CobotPickPlace
-            return ScriptedPickPlace()
-        if hasattr(env.unwrapped, "hazard"):  # StationAssist: the oracle that knows the person's plan
-            from hrc_bench.envs.station_assist import StationOracle
+        from gymnasium.envs.registration import load_env_creator
 
-            return StationOracle()
-        return ExpertPolicy()
+        from hrc_bench.cards import load_card
+
+        spec = getattr(env, "spec", None)
+        if spec is None:
+            raise ValueError(
+                "builtin:expert needs an env made by gymnasium.make: its id names the task card, "
+                "whose [task] expert is the policy"
+            )
+        return load_env_creator(load_card(spec.id).expert)()
     raise ValueError(f"unknown built-in policy {name!r}; known: {', '.join(BUILTIN)}")

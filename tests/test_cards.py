@@ -68,6 +68,8 @@ def test_warehouse_collect_protocol_numbers():
         (lambda d: d["protocol"]["budgets"].pop("smoke"), r"missing the 'smoke' tier"),
         (lambda d: d["protocol"]["budgets"]["full"].update(episodes=-3), r"non-negative integers"),
         (lambda d: d["task"].update(max_episode_steps="50"), r"'max_episode_steps' must be int"),
+        (lambda d: d["task"].pop("expert"), r"missing key 'expert'"),
+        (lambda d: d["task"].update(expert="ExpertPolicy"), r'expert must be "module:callable"'),
     ],
 )
 def test_malformed_card_clear_error(edit, match):
@@ -117,3 +119,19 @@ def test_a_variant_has_its_own_anchors_or_the_tasks(tmp_path):
     station_copy.write_text(Path(station.path).read_text())
     with pytest.raises(CardError, match=r"no \[variants.normalization\] table for HRC/StationAssistSmall-v0"):
         write_anchors(replace(station, path=str(station_copy)), {"random": 0.0}, "HRC/StationAssistSmall-v0")
+
+
+def test_every_cards_expert_is_what_builtin_expert_gives():
+    """Dispatch by registration: ``builtin:expert`` is the card's ``[task] expert``, for every id."""
+    from gymnasium.envs.registration import load_env_creator
+
+    from hrc_bench.policies import builtin_policy
+
+    ids = sorted(k for k in gym.registry if k.startswith("HRC/"))
+    for env_id in ids:
+        env = gym.make(env_id)
+        expected = load_env_creator(load_card(env_id).expert)
+        assert type(builtin_policy("expert", env)) is expected, env_id
+        env.close()
+    with pytest.raises(ValueError, match=r"builtin:expert needs an env made by gymnasium\.make"):
+        builtin_policy("expert", load_env_creator(load_card(ids[0]).entry_point)())  # not made by gym.make
