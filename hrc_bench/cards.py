@@ -105,6 +105,9 @@ class TaskCard:
     vector_entry_point: str | None = None
     expert: str = ""
     """``[task] expert``: the task's scripted expert as ``"module:callable"`` (``builtin:expert``)."""
+    datasets: str | None = None
+    """``[task] datasets``: the ``"module:callable"`` behind ``hrc-bench datasets build|verify``, called
+    as ``(action, task_id, tier, overwrite, budget)``; ``None``: the task ships no datasets."""
     condition: str = "product"
     """The reset option that the protocol varies (``product``, ``start``, ...)."""
     conditions: tuple[Any, ...] | None = None
@@ -324,6 +327,9 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         reference=dict(data.get("reference", {})),
         vector_entry_point=task.get("vector_entry_point"),
         expert=_callable_name(_get(task, "expert", str, where), f"{where} expert"),
+        datasets=_callable_name(_get(task, "datasets", str, where), f"{where} datasets")
+        if "datasets" in task
+        else None,
         condition=protocol.get("condition", "product"),
         conditions=tuple(_get(protocol, "conditions", list, where_p)) if "conditions" in protocol else None,
         eval_humans=_str_list(protocol, "eval_humans", where_p) if "eval_humans" in protocol else None,

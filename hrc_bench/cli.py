@@ -307,36 +307,22 @@ def cmd_train(args: argparse.Namespace) -> None:
 
 
 def cmd_datasets(args: argparse.Namespace) -> None:
-    from hrc_bench import datasets
+    from hrc_bench.cards import load_card
+    from hrc_bench.registration import load_callable
 
-    if args.task.startswith("HRC/StationAssist"):  # image demonstrations D1..D4 in their own format
-        from hrc_bench import station_datasets
-
-        if args.budget == "sitting" and args.tier not in ("all", "sitting"):
-            raise UsageError("StationAssist's sitting demonstration is --tier sitting (or all)")
-        station_datasets.cli(
-            args.action, args.task, "sitting" if args.budget == "sitting" else args.tier, args.overwrite
+    card = load_card(args.task)
+    if not card.datasets:
+        raise UsageError(
+            f"{args.task} has no demonstration datasets (its card names none); tasks with them: "
+            + ", ".join(c.id for c in _cards_with_datasets())
         )
-        return
-    if args.task.startswith("HRC/CobotPickPlace"):  # one dataset per sub-task and tier
-        from hrc_bench import cobot_datasets
+    load_callable(card.datasets)(args.action, args.task, args.tier, args.overwrite, args.budget)
 
-        cobot_datasets.cli(args.action, args.task, args.tier, args.overwrite, args.budget)
-        return
-    # LetterAssembly's sitting has full's demonstrations (3): one set of datasets serves both.
-    tiers = list(datasets.TIERS) if args.tier == "all" else [args.tier]
-    for tier in tiers:
-        if args.action == "build":
-            try:
-                path = datasets.build(args.task, tier, overwrite=args.overwrite)
-            except FileExistsError:
-                did = datasets.dataset_id(args.task, tier)
-                print(f"{did}: already built at {datasets.datasets_root() / did} (--overwrite rebuilds it)")
-                continue
-            print(f"built {datasets.dataset_id(args.task, tier)} at {path}")
-        else:
-            n = datasets.verify(args.task, tier)
-            print(f"{datasets.dataset_id(args.task, tier)}: {n} episodes, identical to a fresh build")
+
+def _cards_with_datasets() -> list[Any]:
+    from hrc_bench.cards import all_cards
+
+    return [c for c in all_cards().values() if c.datasets]
 
 
 def cmd_dtw_score(args: argparse.Namespace) -> None:

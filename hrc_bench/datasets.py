@@ -211,3 +211,24 @@ def verify(task_id: str, tier: str = "expert") -> int:
                 f"rebuild it with `hrc-bench datasets build --task {task_id} --overwrite`"
             )
     return len(stored)
+
+
+def cli(action: str, task_id: str, which: str, overwrite: bool, budget: str = "full") -> None:
+    """``hrc-bench datasets build|verify --task HRC/LetterAssembly...`` (``--tier``: a tier or all).
+
+    LetterAssembly's sitting has full's demonstrations (3): one set of datasets serves every budget.
+    """
+    tiers = list(TIERS) if which == "all" else [which]
+    for tier in tiers:
+        if action == "build":
+            try:
+                path = build(task_id, tier, overwrite=overwrite)
+            except FileExistsError:
+                did = dataset_id(task_id, tier)
+                print(f"{did}: already built at {datasets_root() / did} (--overwrite rebuilds it)")
+                continue
+            print(f"built {dataset_id(task_id, tier)} at {path}")
+        else:
+            print(
+                f"{dataset_id(task_id, tier)}: {verify(task_id, tier)} episodes, identical to a fresh build"
+            )

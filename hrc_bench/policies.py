@@ -227,9 +227,8 @@ def builtin_policy(name: str, env: Any) -> Any:
     if name == "random":
         return RandomPolicy(env.action_space)
     if name == "expert":
-        from gymnasium.envs.registration import load_env_creator
-
         from hrc_bench.cards import load_card
+        from hrc_bench.registration import load_callable
 
         spec = getattr(env, "spec", None)
         if spec is None:
@@ -237,5 +236,5 @@ def builtin_policy(name: str, env: Any) -> Any:
                 "builtin:expert needs an env made by gymnasium.make: its id names the task card, "
                 "whose [task] expert is the policy"
             )
-        return load_env_creator(load_card(spec.id).expert)()
+        return load_callable(load_card(spec.id).expert)()
     raise ValueError(f"unknown built-in policy {name!r}; known: {', '.join(BUILTIN)}")

@@ -6,9 +6,22 @@ points; no env module is imported until ``gymnasium.make``.
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable
+from typing import Any
+
 import gymnasium as gym
 
 from hrc_bench.cards import all_cards
+
+
+def load_callable(name: str) -> Callable[..., Any]:
+    """The callable a card names as ``"module:callable"`` (its ``expert``, its ``datasets``), imported now."""
+    module, _, attr = name.partition(":")
+    found = getattr(importlib.import_module(module), attr)
+    if not callable(found):
+        raise TypeError(f"{name} is not callable")
+    return found  # type: ignore[no-any-return]
 
 
 def register_tasks() -> list[str]:

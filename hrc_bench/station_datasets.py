@@ -56,6 +56,7 @@ from hrc_bench.envs.station_assist import STATIONS, StationAssistEnv, route_clea
 from hrc_bench.evaluation.seeding import JITTER_STREAM
 from hrc_bench.humans.assembler import AssemblerProfile, JoystickDemonstrator, get_assembler_profile
 from hrc_bench.io import atomic_write_bytes
+from hrc_bench.training.arguments import UsageError
 
 FORMAT = "hrc-bench/station-demo/1"
 DATASET_VERSION = 2  # the file name's -vN; bumped when a recording changes (see the version history)
@@ -482,8 +483,13 @@ def sitting_summary(demo: Demonstration, rounds: int) -> str:
     )
 
 
-def cli(action: str, task_id: str, which: str, overwrite: bool) -> None:
-    """``hrc-bench datasets build|verify --task HRC/StationAssist...`` (``--tier``: D1..D4, sitting or all)."""
+def cli(action: str, task_id: str, which: str, overwrite: bool, budget: str = "full") -> None:
+    """``hrc-bench datasets build|verify --task HRC/StationAssist...`` (``--tier``: D1..D4, sitting or all;
+    ``--budget sitting``: the sitting's demonstration)."""
+    if budget == SITTING:
+        if which not in ("all", SITTING):
+            raise UsageError("StationAssist's sitting demonstration is --tier sitting (or all)")
+        which = SITTING
     cfg = config(task_id)
     names = list(cfg.all_names) if which == "all" else [which]
     for name in names:

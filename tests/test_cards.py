@@ -126,12 +126,26 @@ def test_every_cards_expert_is_what_builtin_expert_gives():
     from gymnasium.envs.registration import load_env_creator
 
     from hrc_bench.policies import builtin_policy
+    from hrc_bench.registration import load_callable
 
     ids = sorted(k for k in gym.registry if k.startswith("HRC/"))
     for env_id in ids:
         env = gym.make(env_id)
-        expected = load_env_creator(load_card(env_id).expert)
+        expected = load_callable(load_card(env_id).expert)
         assert type(builtin_policy("expert", env)) is expected, env_id
         env.close()
     with pytest.raises(ValueError, match=r"builtin:expert needs an env made by gymnasium\.make"):
         builtin_policy("expert", load_env_creator(load_card(ids[0]).entry_point)())  # not made by gym.make
+
+
+def test_the_datasets_command_goes_to_the_cards_entry_and_refuses_a_task_without_one(capsys):
+    from hrc_bench.cli import main
+    from hrc_bench.registration import load_callable
+
+    with_data = {c.id for c in all_cards().values() if c.datasets}
+    assert with_data == {"HRC/LetterAssembly-v0", "HRC/CobotPickPlace-v0", "HRC/StationAssist-v0"}
+    assert all(callable(load_callable(c.datasets)) for c in all_cards().values() if c.datasets)
+    assert main(["datasets", "build", "--task", "HRC/WarehouseCollect-v0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "HRC/WarehouseCollect-v0 has no demonstration datasets" in err and "HRC/CobotPickPlace-v0" in err
