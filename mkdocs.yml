@@ -1,7 +1,7 @@
 # The documentation site: `mkdocs build --strict` (or `mkdocs serve`), with `pip install -e ".[docs]"`.
 # The task pages, the human-simulator page and the leaderboard tables are generated at build time
 # by docs/hooks.py from the env docstrings, tasks/*.toml and leaderboards/*.md
-# (hrc_bench/docs_pages.py); nothing is fetched from the network.
+# (hrc_bench/leaderboard/docs_pages.py); nothing is fetched from the network.
 site_name: hrc-bench
 site_description: A benchmark suite for learning in human-robot collaboration
 docs_dir: docs

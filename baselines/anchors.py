@@ -19,9 +19,9 @@ import gymnasium as gym
 
 import hrc_bench  # noqa: F401
 from hrc_bench.cards import CardError, load_card, slug
+from hrc_bench.evaluation.policies import builtin_policy
+from hrc_bench.evaluation.protocol import evaluate, results_file
 from hrc_bench.io import atomic_write_json
-from hrc_bench.policies import builtin_policy
-from hrc_bench.protocol import evaluate, results_file
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -29,8 +29,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from hrc_bench.cards import CardError
-    from hrc_bench.datasets import DatasetMissingError
-    from hrc_bench.runs import train_and_evaluate
+    from hrc_bench.letter_assembly.driver import train_and_evaluate
+    from hrc_bench.training.datasets import DatasetMissingError
 
     try:
         seeds = parse_seeds(args.seeds)

@@ -27,8 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from hrc_bench.cards import load_card
+from hrc_bench.evaluation.protocol import git_commit
 from hrc_bench.io import atomic_write_json
-from hrc_bench.protocol import git_commit
 from hrc_bench.results.schema import ResultsError, load_results
 
 

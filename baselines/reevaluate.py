@@ -4,7 +4,7 @@
 
 For each run (policy, train seed) of the results file, the run's saved model is loaded from the
 run folder the baseline script wrote (``--runs``: its ``--out``), evaluated again under the
-protocol (:func:`hrc_bench.protocol.evaluate`, which now records every episode's actions), and
+protocol (:func:`hrc_bench.evaluation.protocol.evaluate`, which now records every episode's actions), and
 the new records must reproduce the file's on every recorded field: the envs and policies are
 deterministic, so this is a check, not an approximation. Only then is the file rewritten with
 the new records (metadata and training results kept; ``training.reevaluated`` says when and
@@ -26,7 +26,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from hrc_bench.cards import slug
+from hrc_bench.cards import load_card, slug
 
 MODEL_PATHS = {
     # policy id -> (model path under RUNS/<algo>/<task>/<budget>/, loader)
@@ -44,12 +44,12 @@ COMPARED_SKIP = ("actions", "action_dtype")
 def _policy(policy_id: str, train_seed: int | None, task: str, budget: str, runs: Path) -> Any:
     env = gym.make(task)
     if train_seed is None:
-        from hrc_bench.envs.station_assist import HoldPolicy, StationOracle
-        from hrc_bench.policies import RandomPolicy, builtin_policy
+        from hrc_bench.evaluation.policies import RandomPolicy, builtin_policy
+        from hrc_bench.station_assist.expert import HoldPolicy, StationOracle
 
         if policy_id == "random":
             return RandomPolicy(env.action_space)
-        if policy_id in ("hold", "oracle") and task.startswith("HRC/StationAssist"):
+        if policy_id in ("hold", "oracle") and load_card(task).package == "hrc_bench.station_assist":
             return HoldPolicy() if policy_id == "hold" else StationOracle()
         return builtin_policy(policy_id.removeprefix("builtin:"), env)
     if policy_id not in MODEL_PATHS:
@@ -59,16 +59,16 @@ def _policy(policy_id: str, train_seed: int | None, task: str, budget: str, runs
     if not path.is_file():
         raise SystemExit(f"reevaluate: {path}: no saved model for {policy_id} train seed {train_seed}")
     if kind == "cnn":
-        from hrc_bench.algos.cnn import CNNPolicy, load_model
+        from hrc_bench.station_assist.cnn import CNNPolicy, load_model
 
         return CNNPolicy(load_model(path))
     import torch
 
-    from hrc_bench.protocol import sb3_policy
-    from hrc_bench.runs import algo_class
+    from hrc_bench.algos import model_class
+    from hrc_bench.evaluation.protocol import sb3_policy
 
     torch.set_num_threads(1)
-    return sb3_policy(algo_class(kind).load(path, device="cpu"))
+    return sb3_policy(model_class(kind).load(path, device="cpu"))
 
 
 def _same(old: dict[str, Any], new: dict[str, Any]) -> str | None:
@@ -82,8 +82,8 @@ def _same(old: dict[str, Any], new: dict[str, Any]) -> str | None:
 
 def reevaluate(path: Path, runs: Path) -> Path:
     from hrc_bench.cards import load_card
+    from hrc_bench.evaluation.protocol import evaluate, git_commit
     from hrc_bench.io import atomic_write_json
-    from hrc_bench.protocol import evaluate, git_commit
     from hrc_bench.results.submissions import read
 
     results = read(path)

@@ -8,7 +8,7 @@ of the five tasks and their reference policies, as one plan of jobs with their d
 (``--budget sitting``: the headline tier's, :func:`sitting_plan`). A baseline with several seeds
 is one job per seed (``dqfd-letter-s0``: ``--train-only``, into its run folder) and a merge
 (``dqfd-letter``: the same script with every seed, which reuses them and writes the results
-file), so the seeds spread over the CPUs and nodes. The plan runs on Ray (:mod:`hrc_bench.engine`):
+file), so the seeds spread over the CPUs and nodes. The plan runs on Ray (:mod:`hrc_bench.training.engine`):
 by default a local instance of ``--jobs`` CPUs (one per core) started for the run and stopped
 after it; ``--address`` runs it on an existing cluster (``ray start --head``), whose nodes must
 see this folder at the same path. Each job uses one CPU and writes DIR/logs/<job>.log; a line is
@@ -27,9 +27,9 @@ import time
 from pathlib import Path
 
 from hrc_bench.cards import BUDGET_TIERS
-from hrc_bench.engine import Job, JobError, plan_listing, run_plan, summary_table
-from hrc_bench.sweep import per_seed
 from hrc_bench.training.arguments import parse_seeds
+from hrc_bench.training.engine import Job, JobError, plan_listing, run_plan, summary_table
+from hrc_bench.training.sweep import per_seed
 
 LETTER = "HRC/LetterAssembly-v0"
 WAREHOUSE = "HRC/WarehouseCollect-v0"

@@ -32,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from hrc_bench.cards import CardError
-    from hrc_bench.stage_runs import run_setup_i
+    from hrc_bench.warehouse_collect.driver import run_setup_i
 
     try:
         seeds = None if args.seeds is None else parse_seeds(args.seeds)

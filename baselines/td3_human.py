@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from hrc_bench.cards import CardError
-    from hrc_bench.stage_runs import NothingToHelp, run_setup_ii
+    from hrc_bench.warehouse_collect.driver import NothingToHelp, run_setup_ii
 
     try:
         seeds = None if args.seeds is None else parse_seeds(args.seeds)
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
             None if args.helpers is None else tuple(h.strip() for h in args.helpers.split(",") if h.strip())
         )
         if helpers is not None:
-            from hrc_bench.humans.profiles import get_helper_profile
+            from hrc_bench.warehouse_collect.profiles import get_helper_profile
 
             for h in helpers:
                 get_helper_profile(h)  # fail before any work on an unknown profile

@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from hrc_bench.cards import CardError
-    from hrc_bench.teleop_runs import train_and_evaluate
+    from hrc_bench.teleop_assist.driver import train_and_evaluate
 
     try:
         if args.references_only and args.train_only:

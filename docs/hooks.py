@@ -1,9 +1,9 @@
 """mkdocs hooks: add the generated pages to every build, and hide the code-block test markers.
 
-The pages of :mod:`hrc_bench.docs_pages` (one per task, the human simulators, the leaderboard
+The pages of :mod:`hrc_bench.leaderboard.docs_pages` (one per task, the human simulators, the leaderboard
 tables) are added to the build in memory, so ``mkdocs build`` always shows the current
 docstrings, task cards and tables and nothing is written into ``docs/``. A file of the same
-name on disk (from ``python -m hrc_bench.docs_pages``) is replaced by the fresh one.
+name on disk (from ``python -m hrc_bench.leaderboard.docs_pages``) is replaced by the fresh one.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 
 from mkdocs.structure.files import File, Files
 
-from hrc_bench.docs_pages import generated_pages
+from hrc_bench.leaderboard.docs_pages import generated_pages
 
 # The first line of a fenced block that tells tests/test_docs.py to run or skip it.
 TEST_MARKER = re.compile(r"^([ \t]*(?:```|~~~)[^\n]*\n)[ \t]*# test: (?:run|skip)\b[^\n]*\n", re.M)

@@ -2,7 +2,7 @@
 
 A task card is the single source of truth for a task's registration and evaluation
 protocol. This module only reads and checks them (stdlib only, so ``import hrc_bench``
-stays cheap); :mod:`hrc_bench.protocol` runs policies under them.
+stays cheap); :mod:`hrc_bench.evaluation.protocol` runs policies under them.
 """
 
 from __future__ import annotations
@@ -88,6 +88,8 @@ class TaskCard:
     study: str
     variants: tuple[Variant, ...]
     human_kind: str
+    human_profiles: str
+    """``[humans] profiles``: the module naming the kind's profiles (``NAMES``, ``get``)."""
     train_humans: tuple[str, ...]
     test_humans: tuple[str, ...]
     demonstrator: str
@@ -108,6 +110,9 @@ class TaskCard:
     datasets: str | None = None
     """``[task] datasets``: the ``"module:callable"`` behind ``hrc-bench datasets build|verify``, called
     as ``(action, task_id, tier, overwrite, budget)``; ``None``: the task ships no datasets."""
+    driver: str | None = None
+    """``[task] driver``: the ``"module:callable"`` behind ``hrc-bench train``, called as ``(algo, task_id,
+    seeds, budget, out, human, progress)`` and returning the results files; ``None``: only its script trains it."""
     condition: str = "product"
     """The reset option that the protocol varies (``product``, ``start``, ...)."""
     conditions: tuple[Any, ...] | None = None
@@ -127,6 +132,11 @@ class TaskCard:
     training takes at that tier (policy id -> minutes, at the study's pace; 0 where no person takes
     part), and ``limit``, the most a results file at that tier may record (see
     :meth:`human_minutes_limit`)."""
+
+    @property
+    def package(self) -> str:
+        """The task's package, where its entry point is (``hrc_bench.letter_assembly``)."""
+        return self.entry_point.partition(":")[0].rpartition(".")[0]
 
     @property
     def version(self) -> int:
@@ -183,11 +193,19 @@ class TaskCard:
         return self.budgets[name]
 
 
+def _module_name(value: str, where: str) -> str:
+    if not all(p.isidentifier() for p in value.split(".")):
+        raise CardError(
+            f'{where} must be a module name (e.g. "hrc_bench.letter_assembly.profiles"), got {value!r}'
+        )
+    return value
+
+
 def _callable_name(value: str, where: str) -> str:
     module, _, name = value.partition(":")
     if not (module and name and all(p.isidentifier() for p in (*module.split("."), name))):
         raise CardError(
-            f'{where} must be "module:callable" (e.g. "hrc_bench.policies:ExpertPolicy"), got {value!r}'
+            f'{where} must be "module:callable" (e.g. "hrc_bench.letter_assembly.expert:ExpertPolicy"), got {value!r}'
         )
     return value
 
@@ -307,6 +325,9 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         study=task.get("study", ""),
         variants=tuple(variants),
         human_kind=_get(humans, "kind", str, f"{path} [humans]"),
+        human_profiles=_module_name(
+            _get(humans, "profiles", str, f"{path} [humans]"), f"{path} [humans] profiles"
+        ),
         train_humans=_str_list(humans, "train", f"{path} [humans]"),
         test_humans=_str_list(humans, "test", f"{path} [humans]"),
         demonstrator=humans.get("demonstrator", "oracle"),
@@ -329,6 +350,9 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         expert=_callable_name(_get(task, "expert", str, where), f"{where} expert"),
         datasets=_callable_name(_get(task, "datasets", str, where), f"{where} datasets")
         if "datasets" in task
+        else None,
+        driver=_callable_name(_get(task, "driver", str, where), f"{where} driver")
+        if "driver" in task
         else None,
         condition=protocol.get("condition", "product"),
         conditions=tuple(_get(protocol, "conditions", list, where_p)) if "conditions" in protocol else None,

@@ -76,13 +76,13 @@ def _plain(value: Any) -> str:
 
 def load_policy(spec: str, env: Any, algo: str | None) -> Any:
     """``builtin:NAME``, an SB3 model file (``--algo``), or ``module:callable`` mapping obs -> action."""
-    from hrc_bench.policies import builtin_policy
-    from hrc_bench.protocol import sb3_policy
+    from hrc_bench.evaluation.policies import builtin_policy
+    from hrc_bench.evaluation.protocol import sb3_policy
 
     if spec.startswith("builtin:"):
         return builtin_policy(spec.split(":", 1)[1], env)
     if spec.endswith(".pt"):  # a StationAssist CNN (baselines/cnn.py)
-        from hrc_bench.algos.cnn import CNNPolicy, load_model
+        from hrc_bench.station_assist.cnn import CNNPolicy, load_model
 
         return CNNPolicy(load_model(spec))
     if spec.endswith(".zip"):
@@ -90,10 +90,10 @@ def load_policy(spec: str, env: Any, algo: str | None) -> Any:
             raise UsageError(f"--policy {spec}: no such model file")
         import torch
 
-        from hrc_bench.runs import algo_class
+        from hrc_bench.algos import model_class
 
         torch.set_num_threads(1)  # the baselines' networks are small: one thread is fastest
-        return sb3_policy(_sb3_class(algo or "dqfd", algo_class).load(spec, device="cpu"))
+        return sb3_policy(_sb3_class(algo or "dqfd", model_class).load(spec, device="cpu"))
     if ":" in spec:
         module, name = spec.split(":", 1)
         if "" not in sys.path and str(Path.cwd()) not in sys.path:
@@ -110,7 +110,7 @@ def load_policy(spec: str, env: Any, algo: str | None) -> Any:
 
 def _sb3_class(algo: str, builtin: Any) -> Any:
     """A model class by name: the baselines' (dqfd, dqn, td3, td3_help) or any SB3 / sb3-contrib one."""
-    from hrc_bench.runs import ALGOS
+    from hrc_bench.algos import ALGOS
 
     if algo in ALGOS:
         return builtin(algo)
@@ -133,7 +133,7 @@ def evaluate_part(
     """One part of a protocol's episodes on a Ray node (``hrc-bench evaluate --address``)."""
     import gymnasium as gym
 
-    from hrc_bench.protocol import rollouts
+    from hrc_bench.evaluation.protocol import rollouts
 
     os.chdir(cwd)  # a model's relative path, a module:callable next to the driver's folder
     if cwd not in sys.path:
@@ -146,8 +146,8 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     import gymnasium as gym
 
     from hrc_bench.cards import load_card
+    from hrc_bench.evaluation.protocol import evaluate, results_file
     from hrc_bench.io import atomic_write_json
-    from hrc_bench.protocol import evaluate, results_file
 
     card = load_card(args.task).evaluated_at(args.budget)  # a tier may evaluate fewer episodes
     limit = card.human_minutes_limit(args.budget)
@@ -177,7 +177,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         policy = load_policy(spec, env, args.algo)  # here too: a bad spec fails before any node works
         rollout = None
         if args.address is not None:
-            from hrc_bench import engine
+            from hrc_bench.training import engine
 
             def rollout(env_id: str, plan: list[Any], spec: str = spec) -> list[Any]:
                 address = None if args.address == "local" else args.address
@@ -200,7 +200,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     if args.out:
         atomic_write_json(args.out, results)
         print(f"wrote {len(records)} episode records to {args.out}")
-    from hrc_bench.scoring import format_table, summarize
+    from hrc_bench.evaluation.scoring import format_table, summarize
 
     print(format_table(summarize(records, card)))
 
@@ -277,33 +277,24 @@ def cmd_verify(args: argparse.Namespace) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> None:
-    from hrc_bench.runs import train_and_evaluate
+    from hrc_bench.cards import all_cards, load_card
+    from hrc_bench.registration import load_callable
 
-    if args.algo in ("td3", "td3_help"):  # WarehouseCollect's stage runs (baselines/td3*.py)
-        from hrc_bench import stage_runs
-
-        seeds = parse_seeds(args.seeds) if args.seeds else None
-        if args.algo == "td3":
-            path = stage_runs.run_setup_i(args.task, seeds, args.budget, Path(args.out), not args.no_progress)
-        else:
-            helpers = (args.human,) if args.human else None
-            for path in stage_runs.run_setup_ii(
-                args.task, seeds, args.budget, Path(args.out), helpers, not args.no_progress
-            ):
-                print(f"wrote {path}")
-            return
+    card = load_card(args.task)
+    if not card.driver:
+        raise UsageError(
+            f"{args.task} has no `hrc-bench train` driver (its card names none; its baseline script trains it); "
+            "tasks with one: " + ", ".join(c.id for c in all_cards().values() if c.driver)
+        )
+    seeds = parse_seeds(args.seeds) if args.seeds else None
+    try:
+        paths = load_callable(card.driver)(
+            args.algo, args.task, seeds, args.budget, Path(args.out), args.human, not args.no_progress
+        )
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    for path in paths:
         print(f"wrote {path}")
-        return
-    path = train_and_evaluate(
-        algo=args.algo,
-        task=args.task,
-        seeds=parse_seeds(args.seeds or "0-4"),
-        budget=args.budget,
-        out=Path(args.out),
-        human=args.human,
-        progress=not args.no_progress,
-    )
-    print(f"wrote {path}")
 
 
 def cmd_datasets(args: argparse.Namespace) -> None:
@@ -331,7 +322,7 @@ def cmd_dtw_score(args: argparse.Namespace) -> None:
     card = load_card(args.task)
     if card.human_kind != "teleop_partner":
         raise UsageError(f"dtw-score scores TeleopAssist operators; {args.task} has no teleop partner")
-    from hrc_bench.teleop_runs import dtw_score
+    from hrc_bench.teleop_assist.driver import dtw_score
 
     guidance = None
     if args.guidance != "builtin:expert":
@@ -339,7 +330,7 @@ def cmd_dtw_score(args: argparse.Namespace) -> None:
             raise UsageError(f"--guidance must be builtin:expert or a TQC model .zip, got {args.guidance!r}")
         if not Path(args.guidance).is_file():
             raise UsageError(f"--guidance {args.guidance}: no such model file")
-        from hrc_bench.teleop_runs import load_model
+        from hrc_bench.teleop_assist.driver import load_model
 
         guidance = load_model(args.task, args.guidance)
     result = dtw_score(args.task, args.human, args.seed, args.control, guidance)
@@ -352,8 +343,8 @@ def cmd_dtw_score(args: argparse.Namespace) -> None:
 
 
 def cmd_anchors(args: argparse.Namespace) -> None:
-    from hrc_bench.anchors import measure_anchors, write_anchors
     from hrc_bench.cards import load_card
+    from hrc_bench.evaluation.anchors import measure_anchors, write_anchors
 
     card = load_card(args.task)
     values = measure_anchors(card, args.task)
@@ -365,14 +356,14 @@ def cmd_anchors(args: argparse.Namespace) -> None:
 
 
 def cmd_score(args: argparse.Namespace) -> None:
-    from hrc_bench.leaderboard import score_files
+    from hrc_bench.leaderboard.tables import score_files
 
     print(score_files(args.files, by_human=args.by_human))
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from hrc_bench.engine import plan_listing, run_plan, summary_table
-    from hrc_bench.sweep import grid_jobs, load_grid
+    from hrc_bench.training.engine import plan_listing, run_plan, summary_table
+    from hrc_bench.training.sweep import grid_jobs, load_grid
 
     grid = load_grid(
         args.grid,
@@ -410,7 +401,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> None:
     from hrc_bench.io import atomic_write_json
-    from hrc_bench.leaderboard import compare_files, format_comparison
+    from hrc_bench.leaderboard.tables import compare_files, format_comparison
 
     report = compare_files(args.a, args.b)
     print(format_comparison(report))
@@ -420,7 +411,7 @@ def cmd_compare(args: argparse.Namespace) -> None:
 
 
 def cmd_leaderboard(args: argparse.Namespace) -> None:
-    from hrc_bench.leaderboard import build_leaderboard
+    from hrc_bench.leaderboard.tables import build_leaderboard
     from hrc_bench.results.submissions import SubmissionsError
 
     headlines: list[str] = []
@@ -476,7 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
         "sweep",
         help="run a grid of tasks x methods x seeds x budgets on Ray, then build its leaderboard tables",
         description=" ".join(
-            (__import__("hrc_bench.sweep").sweep.__doc__ or "").split("\n\n")[2].split()
+            (importlib.import_module("hrc_bench.training.sweep").__doc__ or "").split("\n\n")[2].split()
         ).replace("``", "`"),
     )
     p.add_argument("grid", nargs="?", default=None, help="a grid file (TOML: tasks, methods, seeds, budgets)")

@@ -34,7 +34,7 @@ def hazard_series():
     hand at 4 s (held 2 s, no station), on again at 6 s to station 2, held from 9 s; dt = 1 s."""
     import numpy as np
 
-    from hrc_bench import station_datasets as sd
+    from hrc_bench.station_assist import datasets as sd
 
     times = np.arange(0, 30, 0.5)
     moves, stops = np.array([2.0, 6.0]), np.array([4.0, 9.0])

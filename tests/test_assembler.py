@@ -9,8 +9,7 @@ import pytest
 
 import hrc_bench  # noqa: F401
 from hrc_bench.cards import load_card
-from hrc_bench.envs.station_render import REST, TRAY_SLOTS
-from hrc_bench.humans.assembler import (
+from hrc_bench.station_assist.human import (
     NAMED,
     SUBASSEMBLY_PARTS,
     TEST,
@@ -20,6 +19,7 @@ from hrc_bench.humans.assembler import (
     ScriptedAssembler,
     get_assembler_profile,
 )
+from hrc_bench.station_assist.render import REST, TRAY_SLOTS
 
 DT = 0.1
 

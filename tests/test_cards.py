@@ -9,8 +9,8 @@ import gymnasium as gym
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench.anchors import measure_anchors
 from hrc_bench.cards import CardError, all_cards, cards_dir, load_card, load_card_file, parse_card
+from hrc_bench.evaluation.anchors import measure_anchors
 
 
 def card_data():
@@ -97,8 +97,8 @@ def test_unknown_task_lists_known():
 def test_a_variant_has_its_own_anchors_or_the_tasks(tmp_path):
     from dataclasses import replace
 
-    from hrc_bench.anchors import write_anchors
-    from hrc_bench.scoring import anchors
+    from hrc_bench.evaluation.anchors import write_anchors
+    from hrc_bench.evaluation.scoring import anchors
 
     teleop = load_card("HRC/TeleopAssist-v0")
     assert anchors(teleop, "HRC/TeleopAssist-v0") == (teleop.normalization["random"], 1.0)
@@ -125,7 +125,7 @@ def test_every_cards_expert_is_what_builtin_expert_gives():
     """Dispatch by registration: ``builtin:expert`` is the card's ``[task] expert``, for every id."""
     from gymnasium.envs.registration import load_env_creator
 
-    from hrc_bench.policies import builtin_policy
+    from hrc_bench.evaluation.policies import builtin_policy
     from hrc_bench.registration import load_callable
 
     ids = sorted(k for k in gym.registry if k.startswith("HRC/"))

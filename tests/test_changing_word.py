@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench.humans.oracle_acceptor import OracleAcceptor
-from hrc_bench.humans.profiles import get_profile
+from hrc_bench.letter_assembly.human import OracleAcceptor
+from hrc_bench.letter_assembly.profiles import get_profile
 
 TASK = "HRC/LetterAssembly-v0"
 

@@ -13,9 +13,18 @@ import pytest
 import torch
 
 import hrc_bench  # noqa: F401
-from hrc_bench import station_datasets as sd
-from hrc_bench.algos.cnn import CNNConfig, CNNPolicy, StationCNN, accuracy, load_model, save_model, train
 from hrc_bench.cards import load_card
+from hrc_bench.station_assist import datasets as sd
+from hrc_bench.station_assist import driver
+from hrc_bench.station_assist.cnn import (
+    CNNConfig,
+    CNNPolicy,
+    StationCNN,
+    accuracy,
+    load_model,
+    save_model,
+    train,
+)
 
 SMALL = "HRC/StationAssistSmall-v0"
 ROOT = Path(__file__).resolve().parent.parent
@@ -260,32 +269,26 @@ def test_reference_policies_write_results(tmp_path, capsys):
 
 
 def test_baseline_weighs_hazard_stop_images_by_its_hyperparameter(hazard_series):
-    sys.path.insert(0, str(ROOT / "baselines"))
-    try:
-        import cnn as script  # baselines/cnn.py
-    finally:
-        sys.path.pop(0)
-    from hrc_bench.runs import load_hyperparams
+    from hrc_bench.training.hyperparams import load_hyperparams
 
     demo = hazard_series
-    assert script.hazard_weights([demo], 1.0) is None  # the study: the plain mean
-    weights = script.hazard_weights([demo, demo], 5.0)
+    assert driver.hazard_weights([demo], 1.0) is None  # the study: the plain mean
+    weights = driver.hazard_weights([demo, demo], 5.0)
     assert weights.shape == (120,) and sorted(set(weights.tolist())) == [1.0, 5.0]
     assert np.flatnonzero(weights == 5.0).tolist() == [9, 69]  # 4.5 s in each copy
     with pytest.raises(ValueError, match="hazard_weight must be a positive number"):
-        script.hazard_weights([demo], 0.0)
+        driver.hazard_weights([demo], 0.0)
     assert load_hyperparams("cnn", SMALL)["hazard_weight"] > 1
 
 
 def test_baseline_script_says_where_a_seed_resumes_and_keeps_the_points(tmp_path, capsys):
     """A checkpoint left by a killed seed: one line per resume, and the points of every attempt kept beside it."""
-    cnn = _script()
     ckpt = tmp_path / "checkpoint.pt"
-    assert cnn.resume_points("cnn d1 seed 0", ckpt, 3) == []  # a fresh start
+    assert driver.resume_points("cnn d1 seed 0", ckpt, 3) == []  # a fresh start
     torch.save({"epoch": 1, "wall_time_s": 2.5}, ckpt)
-    first = cnn.resume_points("cnn d1 seed 0", ckpt, 3)
+    first = driver.resume_points("cnn d1 seed 0", ckpt, 3)
     torch.save({"epoch": 2, "wall_time_s": 4.0}, ckpt)  # killed again, one epoch later
-    second = cnn.resume_points("cnn d1 seed 0", ckpt, 3)
+    second = driver.resume_points("cnn d1 seed 0", ckpt, 3)
     assert capsys.readouterr().err.splitlines() == [
         f"cnn d1 seed 0: resumed from {ckpt} at epoch 1 of 3",
         f"cnn d1 seed 0: resumed from {ckpt} at epoch 2 of 3",
@@ -293,20 +296,20 @@ def test_baseline_script_says_where_a_seed_resumes_and_keeps_the_points(tmp_path
     assert first == [{"checkpoint": str(ckpt), "epoch": 1, "train_time_s": 2.5}]
     assert second == [*first, {"checkpoint": str(ckpt), "epoch": 2, "train_time_s": 4.0}]
     ckpt.unlink()
-    assert cnn.resume_points("cnn d1 seed 0", ckpt, 3) == []  # started over: the old points go
-    assert not (tmp_path / cnn.RESUMES).exists()
+    assert driver.resume_points("cnn d1 seed 0", ckpt, 3) == []  # started over: the old points go
+    assert not (tmp_path / driver.RESUMES).exists()
 
 
 def test_sitting_budget_trains_on_the_sitting_demonstration():
     """--budget sitting: the sitting recording trains (with or without --train sitting), D3 and D4 as at
     full; smoke and full keep D1 by default."""
-    cnn, cfg = _script(), sd.config(SMALL)
+    cfg = sd.config(SMALL)
     sitting = {"train": [sd.SITTING], "validation": ["D3"], "test": ["D4"]}
-    assert cnn.training_split(cfg, "sitting", None, "D3", "D4") == sitting
-    assert cnn.training_split(cfg, "sitting", [sd.SITTING], "D3", "D4") == sitting
+    assert driver.training_split(cfg, "sitting", None, "D3", "D4") == sitting
+    assert driver.training_split(cfg, "sitting", [sd.SITTING], "D3", "D4") == sitting
     for budget in ("smoke", "full"):
-        assert cnn.training_split(cfg, budget, None, "D3", "D4")["train"] == ["D1"]
-        assert cnn.training_split(cfg, budget, ["D1", "D2"], "D3", "D4")["train"] == ["D1", "D2"]
+        assert driver.training_split(cfg, budget, None, "D3", "D4")["train"] == ["D1"]
+        assert driver.training_split(cfg, budget, ["D1", "D2"], "D3", "D4")["train"] == ["D1", "D2"]
 
 
 @pytest.mark.parametrize(
@@ -331,9 +334,8 @@ def test_sitting_budget_trains_on_the_sitting_demonstration():
 def test_sitting_budget_bad_split_one_line_error(budget, demos, val, match, capsys):
     from hrc_bench.training.arguments import UsageError
 
-    cnn = _script()
     with pytest.raises(UsageError, match=match):
-        cnn.training_split(sd.config(SMALL), budget, demos, val, "D4")
+        driver.training_split(sd.config(SMALL), budget, demos, val, "D4")
     args = ["--task", SMALL, "--budget", budget, "--val", val, "--no-progress"]
     assert _run_script([*args, *(["--train", *demos] if demos else [])]) == 2
     err = capsys.readouterr().err
@@ -363,7 +365,7 @@ def test_sitting_results_say_which_demonstration_trained(tmp_path, monkeypatch, 
         accuracy = {k: 1.0 for k in ("validation", "validation_truth", "test", "test_truth")}
         return {"records": [record], "accuracy": accuracy, "train_wall_time_s": 1.0, "best_iteration": 1}
 
-    monkeypatch.setattr(cnn, "train_seed", stub)
+    monkeypatch.setattr(driver, "train_seed", stub)
     out = tmp_path / "runs"
     assert (
         cnn.main(["--task", SMALL, "--budget", "sitting", "--seeds", "0", "--out", str(out), "--no-progress"])
@@ -390,4 +392,4 @@ def test_sitting_results_say_which_demonstration_trained(tmp_path, monkeypatch, 
     assert (
         training["accuracy_table"]["train"] == "sitting" and training["accuracy_table"]["train_images"] == n
     )
-    assert cnn.trained_with({"D3": d3, "D4": d4}, ["D3", "D4"]) == "demonstrations D3 (reachy), D4 (tall)"
+    assert driver.trained_with({"D3": d3, "D4": d4}, ["D3", "D4"]) == "demonstrations D3 (reachy), D4 (tall)"

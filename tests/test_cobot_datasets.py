@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench import cli, cobot_datasets
+from hrc_bench import cli
 from hrc_bench.cards import load_card
-from hrc_bench.datasets import DatasetMissingError, datasets_root
-from hrc_bench.protocol import episode_seed
+from hrc_bench.cobot_pick_place import datasets as cobot_datasets
+from hrc_bench.evaluation.protocol import episode_seed
+from hrc_bench.training.datasets import DatasetMissingError, datasets_root
 
 TASK = "HRC/CobotPickPlace-v0"
 

@@ -12,12 +12,13 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import hrc_bench  # noqa: F401
-from hrc_bench.anchors import measure_anchors
 from hrc_bench.cards import load_card
-from hrc_bench.envs import cobot_pick_place as cpp
-from hrc_bench.humans.gesture_supervisor import GestureSupervisorProfile
-from hrc_bench.policies import ScriptedPickPlace, builtin_policy
-from hrc_bench.protocol import run_episode
+from hrc_bench.cobot_pick_place import env as cpp
+from hrc_bench.cobot_pick_place.expert import ScriptedPickPlace
+from hrc_bench.cobot_pick_place.human import GestureSupervisorProfile
+from hrc_bench.evaluation.anchors import measure_anchors
+from hrc_bench.evaluation.policies import builtin_policy
+from hrc_bench.evaluation.protocol import run_episode
 from hrc_bench.results.schema import load_results
 
 TASK = "HRC/CobotPickPlace-v0"
@@ -274,7 +275,7 @@ def test_anchors_in_the_card_are_those_of_the_published_anchor_runs():
 
 def test_the_anchor_measurement_is_the_protocol_evaluation_of_the_builtin_policies(monkeypatch):
     """``measure_anchors`` scores each anchor policy by the protocol's evaluation (here a stub)."""
-    import hrc_bench.anchors as anchors
+    import hrc_bench.evaluation.anchors as anchors
 
     seen = []
 

@@ -11,7 +11,7 @@ import pytest
 
 from hrc_bench.cards import CardError, load_card, parse_card
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import compare_files, comparison_rows, format_comparison
+from hrc_bench.leaderboard.tables import compare_files, comparison_rows, format_comparison
 from hrc_bench.results.schema import ResultsError, load_results
 
 ROOT = Path(__file__).resolve().parent.parent

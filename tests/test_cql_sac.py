@@ -32,7 +32,7 @@ from hrc_bench.algos.offline import (
     transitions_from_episodes,
     transitions_from_minari,
 )
-from hrc_bench.runs import load_hyperparams
+from hrc_bench.training.hyperparams import load_hyperparams
 
 th.set_num_threads(1)
 SMALL = {"net_arch": [64, 64]}  # small networks keep the learning tests to seconds on one core

@@ -14,12 +14,13 @@ import pytest
 import torch as th
 
 import hrc_bench  # noqa: F401
-from hrc_bench import cobot_datasets
 from hrc_bench.cards import load_card
-from hrc_bench.leaderboard import build_leaderboard
-from hrc_bench.policies import ScriptedPickPlace
+from hrc_bench.cobot_pick_place import datasets as cobot_datasets
+from hrc_bench.cobot_pick_place import driver
+from hrc_bench.cobot_pick_place.expert import ScriptedPickPlace
+from hrc_bench.leaderboard.tables import build_leaderboard
 from hrc_bench.results.schema import load_results
-from hrc_bench.runs import load_hyperparams
+from hrc_bench.training.hyperparams import load_hyperparams
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = "HRC/CobotPickPlace-v0"
@@ -105,14 +106,13 @@ def test_smoke_budget_writes_results_and_a_leaderboard_row(tmp_path, monkeypatch
 @pytest.mark.parametrize("algo", ["sac", "bc"])
 def test_a_killed_phase_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path, monkeypatch, capsys, algo):
     small_datasets(6)
-    module = script()
     hp = load_hyperparams("cql_sac", TASK)
     budget = {"pick_gradient_steps": 60, "epoch_steps": 20, "eval_episodes": 1}
-    _, straight = module.train_phase(
+    _, straight = driver.train_phase(
         algo, TASK, hp, budget, "mixed", "pick", 3, tmp_path / "a", progress=False
     )
 
-    real = module.curve_point
+    real = driver.curve_point
     calls = []
 
     def killed_in_epoch_two(*args, **kwargs):
@@ -121,14 +121,14 @@ def test_a_killed_phase_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path,
             raise KeyboardInterrupt  # after epoch 1's checkpoint, before epoch 2's
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(module, "curve_point", killed_in_epoch_two)
+    monkeypatch.setattr(driver, "curve_point", killed_in_epoch_two)
     with pytest.raises(KeyboardInterrupt):
-        module.train_phase(algo, TASK, hp, budget, "mixed", "pick", 3, tmp_path / "b", progress=False)
+        driver.train_phase(algo, TASK, hp, budget, "mixed", "pick", 3, tmp_path / "b", progress=False)
     progress = json.loads((tmp_path / "b" / "checkpoint" / "progress.json").read_text())
     assert progress["gradient_steps"] == 20
-    monkeypatch.setattr(module, "curve_point", real)
+    monkeypatch.setattr(driver, "curve_point", real)
     capsys.readouterr()
-    _, resumed = module.train_phase(
+    _, resumed = driver.train_phase(
         algo, TASK, hp, budget, "mixed", "pick", 3, tmp_path / "b", progress=False
     )
     ckpt = tmp_path / "b" / "checkpoint"
@@ -159,16 +159,15 @@ def test_a_killed_phase_resumes_to_the_weights_of_an_uninterrupted_run(tmp_path,
 @pytest.mark.parametrize("algo", ["sac", "bc"])
 def test_the_sub_policy_kept_is_the_best_curve_epoch_not_the_last(tmp_path, monkeypatch, algo):
     small_datasets(6)
-    module = script()
     hp = load_hyperparams("cql_sac", TASK)
     scores = iter([0.25, 0.75, 0.5])  # epoch 2 is the best
 
     def scripted_curve(*args, **kwargs):
         return {"eval_success": next(scores), "eval_return": 1.0}
 
-    monkeypatch.setattr(module, "curve_point", scripted_curve)
+    monkeypatch.setattr(driver, "curve_point", scripted_curve)
     budget = {"pick_gradient_steps": 60, "epoch_steps": 20, "eval_episodes": 1}
-    _, summary = module.train_phase(
+    _, summary = driver.train_phase(
         algo, TASK, hp, budget, "mixed", "pick", 3, tmp_path / "a", progress=False
     )
     assert summary["selected"]["epoch"] == 2 and summary["selected"]["gradient_steps"] == 40
@@ -176,7 +175,7 @@ def test_the_sub_policy_kept_is_the_best_curve_epoch_not_the_last(tmp_path, monk
     # The kept weights are those after epoch 2: a run of two epochs ends with the same ones.
     two_epochs = {**budget, "pick_gradient_steps": 40}
     scores = iter([0.25, 0.75])
-    module.train_phase(algo, TASK, hp, two_epochs, "mixed", "pick", 3, tmp_path / "b", progress=False)
+    driver.train_phase(algo, TASK, hp, two_epochs, "mixed", "pick", 3, tmp_path / "b", progress=False)
     if algo == "bc":
         a = th.load(tmp_path / "a" / "model.pt", weights_only=True)["state_dict"]
         b = th.load(tmp_path / "b" / "model.pt", weights_only=True)["state_dict"]
@@ -190,20 +189,19 @@ def test_the_sub_policy_kept_is_the_best_curve_epoch_not_the_last(tmp_path, monk
 
 def test_the_place_epoch_kept_counts_the_chain_curve_as_much_as_the_place_curve(tmp_path, monkeypatch):
     small_datasets(6)
-    module = script()
     hp = load_hyperparams("cql_sac", TASK)
     place = iter([1.0, 0.5, 0.75])  # on place alone, epoch 1 is the best
     chain = iter([0.25, 1.0, 0.5])  # with the chain: 1.25, 1.5, 1.25, so epoch 2
     seen = []
 
     def scripted_curve(policy, task, phase, humans, episodes):
-        seen.append((phase, episodes, isinstance(policy, module.ChainedPolicy)))
+        seen.append((phase, episodes, isinstance(policy, driver.ChainedPolicy)))
         return {"eval_success": next(chain if phase == "pick_and_place" else place), "eval_return": 1.0}
 
-    monkeypatch.setattr(module, "curve_point", scripted_curve)
+    monkeypatch.setattr(driver, "curve_point", scripted_curve)
     budget = {"place_gradient_steps": 60, "epoch_steps": 20, "eval_episodes": 2, "chain_eval_episodes": 3}
     pick = ScriptedPickPlace()
-    _, summary = module.train_phase(
+    _, summary = driver.train_phase(
         "bc", TASK, hp, budget, "mixed", "place", 3, tmp_path / "a", False, pick=pick
     )
     assert summary["selected"]["epoch"] == 2 and summary["selected"]["chain_success"] == 1.0
@@ -212,16 +210,15 @@ def test_the_place_epoch_kept_counts_the_chain_curve_as_much_as_the_place_curve(
 
     # Without a pick sub-policy (or for pick itself) the chain is not scored: place success alone.
     place, seen[:] = iter([1.0, 0.5, 0.75]), []
-    _, alone = module.train_phase("bc", TASK, hp, budget, "mixed", "place", 3, tmp_path / "b", False)
+    _, alone = driver.train_phase("bc", TASK, hp, budget, "mixed", "place", 3, tmp_path / "b", False)
     assert alone["selected"]["epoch"] == 1 and seen == [("place", 2, False)] * 3
 
 
 def test_chaining_switches_to_the_place_policy_once_the_block_is_picked():
     import gymnasium as gym
 
-    from hrc_bench.policies import ScriptedPickPlace
+    from hrc_bench.cobot_pick_place.expert import ScriptedPickPlace
 
-    module = script()
     expert = ScriptedPickPlace()
     used: list[str] = []
 
@@ -232,7 +229,7 @@ def test_chaining_switches_to_the_place_policy_once_the_block_is_picked():
 
         return act
 
-    chained = module.ChainedPolicy(sub_policy("pick"), sub_policy("place"))
+    chained = driver.ChainedPolicy(sub_policy("pick"), sub_policy("place"))
     env = gym.make(TASK, phase="pick_and_place")
     obs, _ = env.reset(seed=5)
     picked_at = None
@@ -244,8 +241,8 @@ def test_chaining_switches_to_the_place_policy_once_the_block_is_picked():
             break
     assert info["is_success"] and picked_at is not None
     assert used == ["pick"] * (picked_at + 1) + ["place"] * (len(used) - picked_at - 1)
-    assert module.placing(gym.make(TASK, phase="place").reset(seed=0)[0])
-    assert not module.placing(gym.make(TASK, phase="pick").reset(seed=0)[0])
+    assert driver.placing(gym.make(TASK, phase="place").reset(seed=0)[0])
+    assert not driver.placing(gym.make(TASK, phase="pick").reset(seed=0)[0])
 
 
 def test_bad_input_is_one_line(capsys):
@@ -305,12 +302,11 @@ def test_the_sitting_budget_trains_on_the_sitting_datasets_and_says_so(tmp_path,
 
     small_datasets(4)  # the full datasets, which sitting must not read
     small_sitting_datasets(monkeypatch)
-    module = script()
     hp = load_hyperparams("cql_sac", TASK)
     budget = {"pick_gradient_steps": 20, "epoch_steps": 20, "eval_episodes": 1}
     args = ("bc", TASK, hp, budget, "mixed", "pick", 3)
-    _, sitting = module.train_phase(*args, tmp_path / "a", False, budget_name="sitting")
-    _, full = module.train_phase(*args, tmp_path / "b", False)
+    _, sitting = driver.train_phase(*args, tmp_path / "a", False, budget_name="sitting")
+    _, full = driver.train_phase(*args, tmp_path / "b", False)
     assert sitting["dataset"] == "hrc-bench/cobot-pick-place/pick-mixed-sitting-v0"
     assert full["dataset"] == "hrc-bench/cobot-pick-place/pick-mixed-v0"
 
@@ -321,7 +317,7 @@ def test_the_sitting_budget_trains_on_the_sitting_datasets_and_says_so(tmp_path,
         real, episodes_per_product=1, budgets={**real.budgets, "sitting": Budget("sitting", tiny)}
     )
     monkeypatch.setattr(cards, "load_card", lambda task: card)
-    path = module.run("bc", TASK, "mixed", [0], "sitting", tmp_path / "runs", progress=False)
+    path = driver.run("bc", TASK, "mixed", [0], "sitting", tmp_path / "runs", progress=False)
     results = load_results(path)
     assert path.name == "bc_mixed_cobot_pick_place_sitting.json" and results.meta["budget"] == "sitting"
     datasets = (results.training or {})["datasets"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench import datasets
+from hrc_bench.letter_assembly import datasets
 
 TASK = "HRC/LetterAssembly-v0"
 

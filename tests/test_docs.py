@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from hrc_bench import docs_pages
 from hrc_bench.cards import all_cards, slug
+from hrc_bench.leaderboard import docs_pages
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -144,7 +144,7 @@ def test_task_pages_are_deterministic_and_complete(generated: Path, tmp_path: Pa
     # ... and in another process, with another hash seed (set and dict orders)
     other = tmp_path / "other"
     subprocess.run(
-        [sys.executable, "-m", "hrc_bench.docs_pages", "--out", str(other)],
+        [sys.executable, "-m", "hrc_bench.leaderboard.docs_pages", "--out", str(other)],
         env={**_env(tmp_path), "PYTHONHASHSEED": "12345"},
         check=True,
         capture_output=True,

@@ -1,7 +1,7 @@
-"""The Ray engine (hrc_bench.engine): a plan's jobs as Ray tasks, on a local instance or a cluster.
+"""The Ray engine (hrc_bench.training.engine): a plan's jobs as Ray tasks, on a local instance or a cluster.
 
 Every address is 127.0.0.1: the local instance and the test cluster bind loopback only
-(:func:`hrc_bench.engine.loopback_only`), and each node a test starts is stopped by its handle.
+(:func:`hrc_bench.training.engine.loopback_only`), and each node a test starts is stopped by its handle.
 """
 
 from __future__ import annotations
@@ -16,7 +16,15 @@ from pathlib import Path
 
 import pytest
 
-from hrc_bench.engine import NODE_ID_ENV, Job, JobError, check_plan, loopback_only, run_plan, summary_table
+from hrc_bench.training.engine import (
+    NODE_ID_ENV,
+    Job,
+    JobError,
+    check_plan,
+    loopback_only,
+    run_plan,
+    summary_table,
+)
 
 pytest.importorskip("ray")
 ROOT = Path(__file__).resolve().parent.parent
@@ -112,7 +120,7 @@ def test_a_failed_job_skips_what_needs_it_and_the_rest_goes_on(tmp_path, local_r
 
 
 def test_a_node_that_cannot_see_the_plans_folder_fails_its_jobs_in_one_line(tmp_path, local_ray, monkeypatch):
-    from hrc_bench import engine
+    from hrc_bench.training import engine
 
     original = engine.execute
 

@@ -16,17 +16,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import hrc_bench  # noqa: F401
-from hrc_bench.humans.assembler import AssemblerProfile
-from hrc_bench.humans.gesture_supervisor import GestureSupervisorProfile
-from hrc_bench.humans.joystick_helper import JoystickHelperProfile
-from hrc_bench.humans.oracle_acceptor import OracleAcceptorProfile
-from hrc_bench.humans.profiles import (
-    get_gesture_profile,
-    get_helper_profile,
-    get_profile,
-    get_teleop_profile,
-)
-from hrc_bench.humans.teleop_partner import TeleopPartnerProfile
+from hrc_bench.cobot_pick_place.human import GestureSupervisorProfile
+from hrc_bench.cobot_pick_place.profiles import get_gesture_profile
+from hrc_bench.letter_assembly.human import OracleAcceptorProfile
+from hrc_bench.letter_assembly.profiles import get_profile
+from hrc_bench.station_assist.human import AssemblerProfile
+from hrc_bench.teleop_assist.human import TeleopPartnerProfile
+from hrc_bench.teleop_assist.profiles import get_teleop_profile
+from hrc_bench.warehouse_collect.human import JoystickHelperProfile
+from hrc_bench.warehouse_collect.profiles import get_helper_profile
 
 IDS = (
     "HRC/LetterAssembly-v0",
@@ -214,7 +212,7 @@ def _finish(env: gym.Env) -> tuple[bool, bool]:
         if hasattr(u, "needed_letter"):
             action = u.free_blocks(u.needed_letter)[0]
         elif hasattr(u, "person"):
-            from hrc_bench.envs.station_assist import StationOracle
+            from hrc_bench.station_assist.expert import StationOracle
 
             action = StationOracle()(None, env=u)
         else:
@@ -358,17 +356,24 @@ def test_profile_parameters_out_of_range_state_the_range(make, match):
 
 
 def test_named_profiles_are_all_in_range():
-    from hrc_bench.humans import assembler, profiles
+    """Every kind the cards register resolves each of its named profiles (each number in its range)."""
+    from hrc_bench.humans import profiles
 
-    for name in profiles.profile_names("oracle_acceptor"):
-        get_profile(name)
-    for name in profiles.HELPER_NAMES:
-        get_helper_profile(name)
-    for name in profiles.GESTURE_NAMES:
-        get_gesture_profile(name)
-    for name in profiles.TELEOP_NAMES:
-        get_teleop_profile(name)
-    assert assembler.assembler_profile_names()
+    kinds = profiles.kinds()
+    assert set(kinds) == {
+        "oracle_acceptor",
+        "joystick_helper",
+        "assembler",
+        "gesture_supervisor",
+        "teleop_partner",
+    }
+    for kind in kinds:
+        names = profiles.profile_names(kind)
+        assert names and all(profiles.get_profile(name, kind).name == name for name in names)
+    with pytest.raises(
+        ValueError, match="unknown human kind 'sleepy'; known kinds: assembler, gesture_supervisor"
+    ):
+        profiles.profile_names("sleepy")
 
 
 @pytest.mark.parametrize(

@@ -19,7 +19,7 @@ import pytest
 from hrc_bench.cards import load_card
 from hrc_bench.cli import main
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import build_leaderboard
+from hrc_bench.leaderboard.tables import build_leaderboard
 from hrc_bench.results.schema import MAX_NAME, ResultsError
 from hrc_bench.results.submissions import SubmissionsError, validate
 from hrc_bench.results.verify import verify_results, write_stamp

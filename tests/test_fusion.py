@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from hrc_bench.dtw import (
+from hrc_bench.teleop_assist.dtw import (
     PASS_SCORE,
     cost_matrix,
     dtw_distance,
@@ -15,7 +15,7 @@ from hrc_bench.dtw import (
     passes,
     training_score,
 )
-from hrc_bench.fusion import ConsensusRule, KalmanFusion, PerformanceRule
+from hrc_bench.teleop_assist.fusion import ConsensusRule, KalmanFusion, PerformanceRule
 
 A, B = (0.1, 0.0, 0.05), (-0.1, 0.04, 0.15)
 
@@ -167,8 +167,8 @@ def test_training_score_ranks_the_partners():
     import gymnasium as gym
 
     import hrc_bench  # noqa: F401
-    from hrc_bench.policies import ScriptedTeleopGuidance
-    from hrc_bench.protocol import run_episode
+    from hrc_bench.evaluation.protocol import run_episode
+    from hrc_bench.teleop_assist.expert import ScriptedTeleopGuidance
 
     def trajectory(control, human, seed):
         env = gym.make("HRC/TeleopAssist-v0", control=control, human=human)

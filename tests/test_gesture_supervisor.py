@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hrc_bench.cards import load_card
-from hrc_bench.humans.gesture_supervisor import (
+from hrc_bench.cobot_pick_place.human import (
     FIST,
     NONE,
     PALM,
@@ -14,7 +14,8 @@ from hrc_bench.humans.gesture_supervisor import (
     GestureSupervisor,
     GestureSupervisorProfile,
 )
-from hrc_bench.humans.profiles import GESTURE_NAMES, GESTURE_SUPERVISORS, get_gesture_profile, profile_names
+from hrc_bench.cobot_pick_place.profiles import GESTURE_NAMES, GESTURE_SUPERVISORS, get_gesture_profile
+from hrc_bench.humans.profiles import profile_names
 
 GRIP = (0.0, 0.0, 0.15)
 

@@ -23,8 +23,8 @@ import pytest
 
 import hrc_bench  # noqa: F401
 from hrc_bench.cards import load_card
-from hrc_bench.policies import builtin_policy
-from hrc_bench.protocol import episodes, eval_humans
+from hrc_bench.evaluation.policies import builtin_policy
+from hrc_bench.evaluation.protocol import episodes, eval_humans
 
 EPISODES = 2
 MAX_STEPS = 600

@@ -18,9 +18,9 @@ import pytest
 
 from hrc_bench.cards import BUDGET_TIERS, CardError, load_card, parse_card
 from hrc_bench.cli import main
+from hrc_bench.evaluation.protocol import results_file
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import cost_columns
-from hrc_bench.protocol import results_file
+from hrc_bench.leaderboard.tables import cost_columns
 from hrc_bench.results.schema import ResultsError, load_results
 from hrc_bench.results.submissions import validate
 

@@ -8,8 +8,10 @@ import pytest
 
 import hrc_bench  # noqa: F401
 from hrc_bench.cards import load_card
-from hrc_bench.humans import OracleAcceptor, OracleAcceptorProfile, get_profile, profile_names
-from hrc_bench.policies import next_block
+from hrc_bench.humans.profiles import profile_names
+from hrc_bench.letter_assembly.expert import next_block
+from hrc_bench.letter_assembly.human import OracleAcceptor, OracleAcceptorProfile
+from hrc_bench.letter_assembly.profiles import get_profile
 
 
 def binomial_ok(k: int, n: int, p: float, z: float = 4.0) -> bool:
@@ -110,4 +112,4 @@ def test_task_card_profiles_resolve_and_are_held_out():
     for name in card.train_humans + card.test_humans:
         gym.make(card.id, human=name)
     assert not set(card.train_humans) & set(card.test_humans)
-    assert set(card.train_humans + card.test_humans) <= set(profile_names())
+    assert set(card.train_humans + card.test_humans) <= set(profile_names("oracle_acceptor"))

@@ -14,7 +14,7 @@ CHECK = """
 import sys, gymnasium as gym
 import hrc_bench
 from hrc_bench.cards import cards_dir
-from hrc_bench.runs import hyperparams_dir, load_hyperparams
+from hrc_bench.training.hyperparams import hyperparams_dir, load_hyperparams
 target = sys.argv[1]
 assert hrc_bench.__file__.startswith(target), hrc_bench.__file__
 assert str(cards_dir()).startswith(target), cards_dir()
@@ -67,7 +67,7 @@ def test_wheel_ships_cards_and_works(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     assert "hrc_bench/tasks/letter_assembly.toml" in names
     assert "hrc_bench/hyperparams/dqfd.toml" in names
-    assert "hrc_bench/envs/assets/warehouse_collect.xml" in names
+    assert "hrc_bench/warehouse_collect/warehouse_collect.xml" in names
     assert "hrc_bench/tasks/warehouse_collect.toml" in names
     # pyproject's package list is explicit: every module of the source tree must be in the wheel
     modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "hrc_bench").rglob("*.py")}

@@ -9,9 +9,15 @@ import numpy as np
 import pytest
 
 import hrc_bench
-from hrc_bench.humans.joystick_helper import JoystickHelper, JoystickHelperProfile, steer_to, sticks_to_action
-from hrc_bench.humans.profiles import HELPER_NAMES, get_helper_profile, profile_names
-from hrc_bench.protocol import run_episode
+from hrc_bench.evaluation.protocol import run_episode
+from hrc_bench.humans.profiles import profile_names
+from hrc_bench.warehouse_collect.human import (
+    JoystickHelper,
+    JoystickHelperProfile,
+    steer_to,
+    sticks_to_action,
+)
+from hrc_bench.warehouse_collect.profiles import HELPER_NAMES, get_helper_profile
 
 TASK = "HRC/WarehouseCollect-v0"
 STOP = np.array([0.5, 0.5], dtype=np.float32)  # both wheels stopped: the robot makes no progress
@@ -212,7 +218,7 @@ def test_helper_does_not_change_the_world_stream():
 
 
 def test_scripted_rollouts_need_no_help():
-    from hrc_bench.policies import ScriptedCollector
+    from hrc_bench.warehouse_collect.expert import ScriptedCollector
 
     env = gym.make(TASK, human="oracle")
     ep = run_episode(env, ScriptedCollector(), seed=0, options={"start": 3})

@@ -1,9 +1,12 @@
-"""The package's import structure, read from the source (nothing is imported): issue 27's rules.
+"""The package's layout and import structure, read from the source (nothing is imported): issue 27's rules.
 
-Every ``import`` statement counts, those inside functions and under ``TYPE_CHECKING`` included: a
-cycle held apart by an import inside a function is still a cycle. There is none; no module
-imports another's private name; no script imports the CLI (their shared arguments are in
-``hrc_bench.training.arguments``); the results package imports nothing above it.
+A package per task holds what is only that task's; a package per shared concern holds the rest;
+the top level holds a handful of modules. Every ``import`` statement counts, those inside
+functions and under ``TYPE_CHECKING`` included: a cycle held apart by an import inside a function
+is still a cycle. There is none; no module imports another's private name; no script imports the
+CLI (their shared arguments are in ``hrc_bench.training.arguments``); the results package imports
+nothing above it; no shared package imports a task's, and no task imports another's (the CLI,
+the top of the graph, finds a task's pieces through its card, where it can).
 """
 
 from __future__ import annotations
@@ -80,7 +83,15 @@ def test_there_is_no_import_cycle():
     assert len(graph()) > 50  # the graph is read: every module of the package
 
 
-RESULTS_MAY_IMPORT = {"", "cards", "io", "scoring", "protocol", "evaluation", "evaluation.seeding"}
+RESULTS_MAY_IMPORT = {
+    "",
+    "cards",
+    "io",
+    "evaluation",
+    "evaluation.scoring",
+    "evaluation.protocol",
+    "evaluation.seeding",
+}
 """What the results package may import besides itself: the layers below it, never the leaderboard."""
 
 
@@ -133,3 +144,68 @@ def test_no_script_imports_the_cli():
         f"script(s) importing the CLI (take the shared arguments from hrc_bench.training): {sorted(found)}"
     )
     assert len(scripts) > 5
+
+
+TASKS = ("letter_assembly", "warehouse_collect", "station_assist", "cobot_pick_place", "teleop_assist")
+SHARED = ("envs", "humans", "algos", "evaluation", "results", "leaderboard", "training")
+TOP_LEVEL = {"__init__", "cards", "cli", "io", "registration"}
+
+
+def test_the_top_level_is_a_handful_of_modules_and_a_package_per_task_and_concern():
+    modules = {p.stem for p in PACKAGE.glob("*.py")}
+    packages = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
+    assert modules == TOP_LEVEL, (
+        f"top-level modules besides {sorted(TOP_LEVEL)}: {sorted(modules - TOP_LEVEL)}"
+    )
+    assert packages == {*TASKS, *SHARED}, sorted(packages ^ {*TASKS, *SHARED})
+
+
+def test_each_task_package_holds_its_env_human_profiles_expert_and_what_its_card_registers():
+    """A card's entry points, expert, profiles, datasets and driver are all in its task's package."""
+    import tomllib
+
+    for card in sorted((ROOT / "tasks").glob("*.toml")):
+        data = tomllib.loads(card.read_text())
+        package = f"hrc_bench.{card.stem}"
+        assert {"env.py", "human.py", "expert.py"} <= {p.name for p in (PACKAGE / card.stem).glob("*.py")}, (
+            card.stem
+        )
+        named = [
+            data["task"][k]
+            for k in ("entry_point", "vector_entry_point", "expert", "datasets", "driver")
+            if k in data["task"]
+        ]
+        named.append(data["humans"]["profiles"])
+        outside = [n for n in named if not n.partition(":")[0].startswith(package + ".")]
+        assert not outside, f"{card.name} names pieces outside {package}: {outside}"
+
+
+def test_shared_packages_import_no_task_and_tasks_import_no_other_task():
+    edges = graph()
+    crossing = sorted(
+        f"{m} -> {t}"
+        for m in edges
+        for t in edges[m]
+        if t.split(".")[0] in TASKS and m.split(".")[0] != t.split(".")[0] and m != "cli"
+    )
+    assert not crossing, f"imports of a task's package from outside it: {crossing}"
+    assert any(m.startswith("teleop_assist.") for m in edges)  # the task packages are in the graph
+
+
+TEMPLATE = ("Description", "Action Space", "Observation Space", "Rewards", "Starting State", "Episode End")
+"""Gymnasium's env docstring sections, in order; a task's own (Human Model, Safety, ...) come after
+them, then Arguments and Version History last."""
+
+
+def test_every_env_docstring_follows_gymnasiums_template():
+    import re
+    import tomllib
+
+    for card in sorted((ROOT / "tasks").glob("*.toml")):
+        module, _, cls = tomllib.loads(card.read_text())["task"]["entry_point"].partition(":")
+        tree = ast.parse((ROOT / (module.replace(".", "/") + ".py")).read_text())
+        node = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls)
+        sections = re.findall(r"^## (.+)$", ast.get_docstring(node) or "", re.M)
+        assert tuple(sections[: len(TEMPLATE)]) == TEMPLATE, f"{cls}: {sections}"
+        assert sections[-2:] == ["Arguments", "Version History"], f"{cls}: {sections}"
+        assert all(w[0].isupper() for s in sections for w in s.split()), f"{cls}: {sections}"

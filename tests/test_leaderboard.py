@@ -11,9 +11,9 @@ import gymnasium as gym
 import pytest
 
 from hrc_bench.cards import load_card
+from hrc_bench.evaluation.protocol import episodes, package_versions, results_file
 from hrc_bench.io import atomic_write_json, atomic_write_text
-from hrc_bench.leaderboard import build_leaderboard, score_files, slug
-from hrc_bench.protocol import episodes, package_versions, results_file
+from hrc_bench.leaderboard.tables import build_leaderboard, score_files, slug
 from hrc_bench.results.schema import ResultsError, load_results, parse_results
 
 TASK = "HRC/LetterAssembly-v0"
@@ -357,7 +357,7 @@ def test_committed_leaderboard_is_what_the_submissions_generate(tmp_path: Path) 
 
 
 def test_compare_pairs_train_seeds_and_gives_the_bootstrap_ci_of_the_difference(tmp_path: Path) -> None:
-    from hrc_bench.leaderboard import compare_files, format_comparison
+    from hrc_bench.leaderboard.tables import compare_files, format_comparison
 
     primary = CARD.primary_metric
     a_records = make_records("dqfd", [0, 1, 2], 4.0)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from hrc_bench.leaderboard_html import Section, Table, render_page, safe_relative_path, write_page
+from hrc_bench.leaderboard.page import Section, Table, render_page, safe_relative_path, write_page
 
 HOSTILE = "<script>alert(1)</script><img src=x onerror=alert(2)>"
 

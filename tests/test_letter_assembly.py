@@ -10,7 +10,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import hrc_bench
-from hrc_bench.policies import ExpertPolicy, next_block
+from hrc_bench.letter_assembly.expert import ExpertPolicy, next_block
 
 TASKS = ["HRC/LetterAssembly-v0", "HRC/LetterAssemblyAmbiguous-v0"]
 

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 import hrc_bench
-from hrc_bench import protocol
 from hrc_bench.cards import load_card
-from hrc_bench.policies import ExpertPolicy, RandomPolicy
-from hrc_bench.scoring import REQUIRED_KEYS
+from hrc_bench.evaluation import protocol
+from hrc_bench.evaluation.policies import RandomPolicy
+from hrc_bench.evaluation.scoring import REQUIRED_KEYS
+from hrc_bench.letter_assembly.expert import ExpertPolicy
 
 REQUIRED = set(REQUIRED_KEYS)  # what scoring and the leaderboard need of every record
 

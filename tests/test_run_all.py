@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from hrc_bench.engine import JobError, check_plan
+from hrc_bench.training.engine import JobError, check_plan
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -1,10 +1,10 @@
-"""What a resumed or reused run says (hrc_bench.run_log), and its time fields on hand-computed inputs."""
+"""What a resumed or reused run says (hrc_bench.training.run_log), and its time fields on hand-computed inputs."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from hrc_bench import run_log
+from hrc_bench.training import run_log
 
 
 def test_resume_line_names_run_checkpoint_and_point(capsys):

@@ -12,8 +12,11 @@ from types import ModuleType
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench import datasets, runs
-from hrc_bench.datasets import DatasetMissingError
+from hrc_bench.algos import model_class
+from hrc_bench.letter_assembly import datasets
+from hrc_bench.letter_assembly import driver as runs
+from hrc_bench.letter_assembly.datasets import DatasetMissingError
+from hrc_bench.training.hyperparams import load_hyperparams
 
 TASK = "HRC/LetterAssembly-v0"
 TINY = {"pretrain_steps": 30, "episodes": 4, "demonstrations": 3}
@@ -37,11 +40,11 @@ def test_episodes_to_convergence():
 
 
 def test_hyperparameters_have_no_silent_default():
-    assert runs.load_hyperparams("dqfd", TASK)["margin"] == 0.8
+    assert load_hyperparams("dqfd", TASK)["margin"] == 0.8
     with pytest.raises(ValueError, match=r"dqfd.toml has no hyperparameters for 'HRC/Nope-v0'"):
-        runs.load_hyperparams("dqfd", "HRC/Nope-v0")
+        load_hyperparams("dqfd", "HRC/Nope-v0")
     with pytest.raises(ValueError, match=r"unknown algorithm 'ppo'"):
-        runs.algo_class("ppo")
+        model_class("ppo")
 
 
 def test_missing_dataset_says_how_to_build_it(tmp_path):

@@ -10,7 +10,7 @@ import pytest
 from scipy import stats
 
 from hrc_bench.cards import load_card
-from hrc_bench.scoring import (
+from hrc_bench.evaluation.scoring import (
     format_table,
     iqm,
     mean,

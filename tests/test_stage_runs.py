@@ -7,9 +7,9 @@ import json
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench import stage_runs
 from hrc_bench.cards import load_card
 from hrc_bench.results.schema import load_results
+from hrc_bench.warehouse_collect import driver as stage_runs
 
 TASK = "HRC/WarehouseCollect-v0"
 TINY = {"steps": 200, "stage_steps": 100, "help_stages": 1, "runs": 1}

@@ -11,17 +11,13 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import hrc_bench  # noqa: F401
-from hrc_bench import station_datasets as sd
-from hrc_bench.datasets import DatasetMissingError
-from hrc_bench.envs.station_assist import (
-    HoldPolicy,
-    StationAssistEnv,
-    StationOracle,
-    route_clearance,
-)
-from hrc_bench.envs.station_render import StationRenderer, chassis_view
-from hrc_bench.humans.assembler import assembler_profile_names, get_assembler_profile
-from hrc_bench.protocol import run_episode
+from hrc_bench.evaluation.protocol import run_episode
+from hrc_bench.station_assist import datasets as sd
+from hrc_bench.station_assist.env import StationAssistEnv, route_clearance
+from hrc_bench.station_assist.expert import HoldPolicy, StationOracle
+from hrc_bench.station_assist.human import assembler_profile_names, get_assembler_profile
+from hrc_bench.station_assist.render import StationRenderer, chassis_view
+from hrc_bench.training.datasets import DatasetMissingError
 
 SMALL = "HRC/StationAssistSmall-v0"
 TASKS = ["HRC/StationAssist-v0", SMALL]

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench import station_datasets as sd
 from hrc_bench.cards import load_card
-from hrc_bench.datasets import DatasetMissingError
+from hrc_bench.station_assist import datasets as sd
+from hrc_bench.training.datasets import DatasetMissingError
 
 SMALL = "HRC/StationAssistSmall-v0"
 

@@ -15,10 +15,10 @@ import pytest
 import hrc_bench
 from hrc_bench.cards import load_card
 from hrc_bench.cli import main
+from hrc_bench.evaluation.policies import RandomPolicy
+from hrc_bench.evaluation.protocol import evaluate, results_file
 from hrc_bench.io import atomic_write_json
-from hrc_bench.leaderboard import build_leaderboard
-from hrc_bench.policies import RandomPolicy
-from hrc_bench.protocol import evaluate, results_file
+from hrc_bench.leaderboard.tables import build_leaderboard
 from hrc_bench.results import submissions
 from hrc_bench.results.schema import ResultsError
 from hrc_bench.results.submissions import safe_name, submit, validate
@@ -218,7 +218,7 @@ def test_too_few_train_seeds_at_full_budget(tmp_path, evaluated):
 
 
 def test_a_task_version_that_is_not_current(tmp_path, evaluated):
-    gym.register(id="HRC/LetterAssembly-v1", entry_point="hrc_bench.envs.letter_assembly:LetterAssemblyEnv")
+    gym.register(id="HRC/LetterAssembly-v1", entry_point="hrc_bench.letter_assembly.env:LetterAssemblyEnv")
     try:
         refused(write(tmp_path, evaluated), "not the current version .v1.")
     finally:

@@ -10,10 +10,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hrc_bench import suite
 from hrc_bench.cards import load_card
+from hrc_bench.evaluation.scoring import summarize
+from hrc_bench.leaderboard import suite
 from hrc_bench.results.schema import Results, load_results
-from hrc_bench.scoring import summarize
 
 SUBMISSIONS = Path(__file__).resolve().parent.parent / "leaderboards" / "submissions"
 

@@ -9,11 +9,12 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import hrc_bench  # noqa: F401
-from hrc_bench.anchors import measure_anchors
 from hrc_bench.cards import load_card
-from hrc_bench.envs import teleop_assist as ta
-from hrc_bench.policies import ScriptedTeleopGuidance, builtin_policy
-from hrc_bench.protocol import episode_seed, run_episode
+from hrc_bench.evaluation.anchors import measure_anchors
+from hrc_bench.evaluation.policies import builtin_policy
+from hrc_bench.evaluation.protocol import episode_seed, run_episode
+from hrc_bench.teleop_assist import env as ta
+from hrc_bench.teleop_assist.expert import ScriptedTeleopGuidance
 
 TASK = "HRC/TeleopAssist-v0"
 PICK = "HRC/TeleopAssistPickPlace-v0"

@@ -10,9 +10,10 @@ import pytest
 
 import hrc_bench  # noqa: F401
 from hrc_bench.cards import load_card
-from hrc_bench.humans.profiles import TELEOP_NAMES, TELEOP_PARTNERS, get_teleop_profile, profile_names
-from hrc_bench.humans.teleop_partner import DT, TeleopPartner, TeleopPartnerProfile, min_jerk
-from hrc_bench.protocol import episode_seed, run_episode
+from hrc_bench.evaluation.protocol import episode_seed, run_episode
+from hrc_bench.humans.profiles import profile_names
+from hrc_bench.teleop_assist.human import DT, TeleopPartner, TeleopPartnerProfile, min_jerk
+from hrc_bench.teleop_assist.profiles import TELEOP_NAMES, TELEOP_PARTNERS, get_teleop_profile
 
 START = (0.0, 0.0, 0.2)
 BALL = (0.1, -0.05, 0.02)
@@ -183,7 +184,7 @@ def test_human_human_calibration_lands_near_the_study():
 
 def test_pick_and_place_judges_the_cube_against_the_gripper_up_close():
     """Near the cube the misjudgement shrinks with the square of the distance; reaching keeps it whole."""
-    from hrc_bench.humans.teleop_partner import CLOSE_RANGE
+    from hrc_bench.teleop_assist.human import CLOSE_RANGE
 
     profile = TeleopPartnerProfile(name="t", **STILL, overshoot=0.0)
     cube = (0.0, 0.0, 0.025)

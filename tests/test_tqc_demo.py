@@ -145,8 +145,8 @@ def test_bad_settings_are_refused(kwargs: dict, message: str) -> None:
 
 
 def test_the_guidances_demonstrations_are_successful_and_reproducible() -> None:
-    from hrc_bench.runs import load_hyperparams
-    from hrc_bench.teleop_runs import demonstrations
+    from hrc_bench.teleop_assist.driver import demonstrations
+    from hrc_bench.training.hyperparams import load_hyperparams
 
     task = "HRC/TeleopAssistPickPlace-v0"
     hp = load_hyperparams("tqc_her", task)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from hrc_bench.leaderboard import build_leaderboard
+from hrc_bench.leaderboard.tables import build_leaderboard
 from hrc_bench.results.schema import load_results
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -109,7 +109,7 @@ def test_references_only_trains_nothing_and_writes_the_reference_modes(tmp_path)
 def test_a_killed_run_continues_from_its_checkpoint(tmp_path, capsys):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from hrc_bench import teleop_runs
+    from hrc_bench.teleop_assist import driver as teleop_runs
 
     class Kill(BaseCallback):
         def _on_step(self) -> bool:
@@ -156,8 +156,8 @@ def test_the_plain_variant_is_sb3_contribs_tqc_with_no_demonstrations_and_its_ow
     its own two results files with its own method and policy id, and no references."""
     from sb3_contrib import TQC
 
-    from hrc_bench import teleop_runs
     from hrc_bench.algos.tqc_demo import DemoTQC
+    from hrc_bench.teleop_assist import driver as teleop_runs
 
     env_id = "HRC/TeleopAssistPickPlace-v0"
     hp = teleop_runs.hyperparameters(env_id, "tqc_her_plain")
@@ -204,8 +204,8 @@ def test_tqc_her_learns_reach_alone(tmp_path):
     import gymnasium as gym
     import numpy as np
 
-    from hrc_bench import teleop_runs
-    from hrc_bench.protocol import episode_seed, run_episode, sb3_policy
+    from hrc_bench.evaluation.protocol import episode_seed, run_episode, sb3_policy
+    from hrc_bench.teleop_assist import driver as teleop_runs
 
     card, env_id, _ = teleop_runs.env_id_for(TASK, "reach")
     values = {"steps": 4000, "checkpoint_steps": 4000, "episodes_per_condition": 1}

@@ -12,9 +12,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import hrc_bench  # noqa: F401
-from hrc_bench.envs import warehouse_collect as wc
-from hrc_bench.policies import RandomPolicy, ScriptedCollector
-from hrc_bench.protocol import run_episode
+from hrc_bench.evaluation.policies import RandomPolicy
+from hrc_bench.evaluation.protocol import run_episode
+from hrc_bench.warehouse_collect import env as wc
+from hrc_bench.warehouse_collect.expert import ScriptedCollector
 
 TASK = "HRC/WarehouseCollect-v0"
 

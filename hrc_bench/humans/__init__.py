@@ -1,8 +1,2 @@
-"""Simulated humans: one module per kind of human input, named profiles in :mod:`profiles`."""
-
-from __future__ import annotations
-
-from hrc_bench.humans.oracle_acceptor import OracleAcceptor, OracleAcceptorProfile
-from hrc_bench.humans.profiles import get_profile, profile_names
-
-__all__ = ["OracleAcceptor", "OracleAcceptorProfile", "get_profile", "profile_names"]
+"""What the simulated humans share: value ranges (:mod:`ranges`) and the profile lookup by kind
+(:mod:`profiles`). Each task's person and its named profiles live in the task's package."""

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from hrc_bench.cards import BUDGETS
-from hrc_bench.scoring import REQUIRED_KEYS
+from hrc_bench.evaluation.scoring import REQUIRED_KEYS
 
 SCHEMA = "hrc-bench/results/1"
 """The format's name and version, a results file's ``schema``."""

@@ -2,7 +2,7 @@
 
 A submission is data, never code: JSON only (nothing is unpickled or imported from it),
 at most :data:`MAX_BYTES` and :data:`MAX_DEPTH` levels deep, with every string escaped
-where it is shown (:func:`hrc_bench.leaderboard.md_text`, the page's ``html.escape``) and a
+where it is shown (:func:`hrc_bench.leaderboard.tables.md_text`, the page's ``html.escape``) and a
 file name made from a safe slug. :func:`validate` is what ``hrc-bench validate`` (and CI, on
 ``leaderboards/submissions/``) runs; each refusal is one line naming the file and what was
 expected.
@@ -23,8 +23,8 @@ import numpy as np
 
 import hrc_bench
 from hrc_bench.cards import CardError, TaskCard, load_card, slug
+from hrc_bench.evaluation.protocol import episodes, eval_humans
 from hrc_bench.io import atomic_write_json
-from hrc_bench.protocol import episodes, eval_humans
 from hrc_bench.results.schema import MAX_NAME, Results, ResultsError, is_number, parse_results, shown
 
 MAX_BYTES = 32 * 1024 * 1024

@@ -1,7 +1,7 @@
 """Replay verification: re-run every recorded episode from its seed and action log.
 
 The envs are deterministic from a reset seed, so an episode record's ``actions`` (see
-:func:`hrc_bench.protocol.action_log`) replayed from ``episode_seed(eval_seed, episode)`` with
+:func:`hrc_bench.evaluation.protocol.action_log`) replayed from ``episode_seed(eval_seed, episode)`` with
 the record's human profile, condition and the env kwargs the task card lets it carry
 (:func:`hrc_bench.results.submissions.check_records` runs first) must give back exactly the recorded
 return, length, success and every task metric the env reports in its last ``info``. A
@@ -27,10 +27,10 @@ import gymnasium as gym
 import numpy as np
 
 from hrc_bench.cards import TaskCard, load_card
+from hrc_bench.evaluation.scoring import REQUIRED_KEYS
 from hrc_bench.evaluation.seeding import episode_seed
 from hrc_bench.io import atomic_write_json
 from hrc_bench.results.schema import REPLAY_KEYS, Results
-from hrc_bench.scoring import REQUIRED_KEYS
 
 STAMP_SCHEMA = "hrc-bench/verified/1"
 REL_TOL = 1e-9

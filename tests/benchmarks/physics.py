@@ -11,7 +11,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from hrc_bench.speed import physics_share
+from hrc_bench.evaluation.speed import physics_share
 
 STEPS = 1500
 REPEATS = 3  # the figures in the benchmarks' docstrings were measured as the best of 5 runs of 2,000 steps

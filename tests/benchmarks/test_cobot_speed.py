@@ -1,4 +1,4 @@
-"""CobotPickPlace's speed as the physics share of its step time (see :mod:`hrc_bench.speed`).
+"""CobotPickPlace's speed as the physics share of its step time (see :mod:`hrc_bench.evaluation.speed`).
 
 For each env step the same number of raw ``mj_step`` calls (20 at the 0.005 s timestep, one
 ``mj_step(m, d, 20)`` call: what the env calls) is timed on a copy of the env's own state:

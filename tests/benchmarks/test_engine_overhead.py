@@ -1,4 +1,4 @@
-"""Ray's overhead on the main job: the engine (:mod:`hrc_bench.engine`) beside the runner it replaced.
+"""Ray's overhead on the main job: the engine (:mod:`hrc_bench.training.engine`) beside the runner it replaced.
 
 The reference is the subprocess runner the main job used before Ray (``hrc_bench/jobs.py`` until
 commit 7430dce), reduced to its scheduling: at most ``workers`` jobs at a time, each started once
@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import hrc_bench  # noqa: F401
-from hrc_bench.engine import Job, check_plan, run_plan
+from hrc_bench.training.engine import Job, check_plan, run_plan
 
 ROOT = Path(__file__).resolve().parents[2]
 WORKERS = 2

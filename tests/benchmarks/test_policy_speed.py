@@ -1,4 +1,4 @@
-"""How fast the protocol asks a stable-baselines3 model for its action (:func:`hrc_bench.protocol.sb3_policy`).
+"""How fast the protocol asks a stable-baselines3 model for its action (:func:`hrc_bench.evaluation.protocol.sb3_policy`).
 
 Every SB3 baseline's evaluation (DQfD, TD3, CQL-SAC, TQC + HER) calls the policy once per env step.
 SB3's ``model.predict`` puts the policy in evaluation mode on each call, walking all its modules;
@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 import hrc_bench  # noqa: F401
-from hrc_bench.protocol import sb3_policy
+from hrc_bench.evaluation.protocol import sb3_policy
 
 CALLS = 500
 ROUNDS = 5

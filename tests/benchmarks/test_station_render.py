@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench.envs.station_assist import StationOracle
-from hrc_bench.envs.station_render import StationRenderer, chassis_view
+from hrc_bench.station_assist.expert import StationOracle
+from hrc_bench.station_assist.render import StationRenderer, chassis_view
 
 SCENE = """
 <mujoco>

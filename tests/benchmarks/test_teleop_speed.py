@@ -1,4 +1,4 @@
-"""TeleopAssist's speed as the physics share of its step time (see :mod:`hrc_bench.speed`), and the fusion's cost.
+"""TeleopAssist's speed as the physics share of its step time (see :mod:`hrc_bench.evaluation.speed`), and the fusion's cost.
 
 For each env step the same number of raw ``mj_step`` calls (20 at the 0.005 s timestep, one
 ``mj_step(m, d, 20)`` call: what the env calls) is timed on a copy of the env's own state:
@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 import hrc_bench  # noqa: F401
-from hrc_bench.fusion import KalmanFusion, PerformanceRule
+from hrc_bench.teleop_assist.fusion import KalmanFusion, PerformanceRule
 
 from .physics import best_share, compare_with_fetch
 

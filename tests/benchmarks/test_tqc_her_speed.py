@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 
 import hrc_bench  # noqa: F401
-from hrc_bench import teleop_runs
-from hrc_bench.runs import load_hyperparams
+from hrc_bench.teleop_assist import driver as teleop_runs
+from hrc_bench.training.hyperparams import load_hyperparams
 
 TASK = "HRC/TeleopAssistPickPlace-v0"
 STARTS = 300  # random steps first (one episode: HER samples whole ones; the chosen settings' own), not timed

@@ -22,9 +22,9 @@ import pytest
 
 import hrc_bench  # noqa: F401
 from hrc_bench.cards import load_card
+from hrc_bench.evaluation.policies import RandomPolicy
+from hrc_bench.evaluation.protocol import episode_seed, evaluate, results_file
 from hrc_bench.io import atomic_write_json
-from hrc_bench.policies import RandomPolicy
-from hrc_bench.protocol import episode_seed, evaluate, results_file
 from hrc_bench.results.submissions import read
 from hrc_bench.results.verify import verify_results
 

@@ -1,4 +1,4 @@
-"""WarehouseCollect's speed as the physics share of its step time (see :mod:`hrc_bench.speed`).
+"""WarehouseCollect's speed as the physics share of its step time (see :mod:`hrc_bench.evaluation.speed`).
 
 For each env step the same number of raw ``mj_step`` calls is timed on a copy of the env's own
 state: ``share = raw physics time / env step time``, with the camera features and (for
