@@ -544,63 +544,121 @@ class CobotPickPlaceEnv(gym.Env):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._ended:
             raise episode_over(self._ended)
-        # the fast path: what policies return (a float array of the right shape, within the bounds)
-        if type(action) is np.ndarray and action.shape == (7,) and action.dtype.kind == "f":
-            a = action.tolist()
-            lo, hi = min(a), max(a)
-            if not (lo >= -1.0 and hi <= 1.0 and sum(a) == sum(a)):  # out of range, or NaN
-                a = check_action(action)
-        else:
-            a = check_action(action)
-        dx, dy, dz, dr, dp, dw, g = a
         stopped = self._stopped
+        motion, cost_motion = self._command(self._action(action), stopped)
+        _mj_step(self._m, self._d, self.n_substeps)
+        self._steps += 1
+        prev_grip, prev_obj = self._grip, self._obj
+        grip, obj = self._read_state()
+        hand, gesture, recognised = self._supervise(grip, stopped)
+        flags = self._contacts()
+        rewards, success, held = self._get_rew(prev_grip, prev_obj, grip, obj, flags, motion)
+        touched_hand = bool(flags & _HAND)
+        cost_hand = 1.0 if touched_hand else 0.0
+        self._safety_cost += cost_motion + cost_hand
+        terminated = success or touched_hand or obj[2] < -0.05
+        # as gymnasium's TimeLimit did: truncated on the last step even if it also terminates
+        truncated = self._steps >= self._step_limit
+        if terminated or truncated:
+            self._ended = "terminated" if terminated else "truncated"
+        obs = self._observe()
+        info = {
+            **rewards,
+            "cost_motion_while_stopped": cost_motion,
+            "cost_hand_contact": cost_hand,
+            "is_success": success,
+            "phase": self._episode_phase,
+            "picked": self._picked,
+            "held": held,
+            "safety_cost": self._safety_cost,
+            "completion_time": round(self._steps * ACTION_TIME, 6),
+            "human": self._human_info(hand, gesture, recognised),
+        }
+        r = rewards
+        reward = (
+            r["reward_grasp"]
+            + r["reward_lift"]
+            + r["reward_progress"]
+            + r["reward_place"]
+            + r["reward_collision"]
+            + r["reward_drop"]
+            + r["reward_motion"]
+        )
+        return obs, reward, terminated, truncated, info
+
+    @staticmethod
+    def _action(action: Any) -> list[float]:
+        """The action as 7 floats in [-1, 1]: the fast path for what policies return (a float array
+        of the right shape within the bounds), :func:`check_action` for the rest."""
+        if type(action) is np.ndarray and action.shape == (7,) and action.dtype.kind == "f":
+            a: list[float] = action.tolist()
+            lo, hi = min(a), max(a)
+            if lo >= -1.0 and hi <= 1.0 and sum(a) == sum(a):  # in range, and no NaN
+                return a
+        return check_action(action)
+
+    def _command(self, a: list[float], stopped: bool) -> tuple[float, float]:
+        """Move the mocap target and the fingers by the action (not while stopped); its motion and
+        the motion-while-stopped cost."""
+        dx, dy, dz, dr, dp, dw, g = a
         motion = dx * dx + dy * dy + dz * dz + dr * dr + dp * dp + dw * dw
         cost_motion = 0.0
         if stopped:
             self._stopped_steps += 1
             if max(abs(dx), abs(dy), abs(dz), abs(dr), abs(dp), abs(dw)) > MOTION_DEADBAND:
                 cost_motion = 1.0
+            return motion, cost_motion
+        goal = self._goal_pos
+        (x0, x1), (y0, y1), (z0, z1) = BOUNDS
+        x = goal[0] + dx * MAX_TRANSLATION
+        y = goal[1] + dy * MAX_TRANSLATION
+        z = goal[2] + dz * MAX_TRANSLATION
+        goal[0] = x0 if x < x0 else x1 if x > x1 else x
+        goal[1] = y0 if y < y0 else y1 if y > y1 else y
+        goal[2] = z0 if z < z0 else z1 if z > z1 else z
+        if dr or dp or dw:
+            roll = min(MAX_TILT, max(-MAX_TILT, self._roll + dr * MAX_ROTATION))
+            pitch = min(MAX_TILT, max(-MAX_TILT, self._pitch + dp * MAX_ROTATION))
+            yaw = min(MAX_YAW, max(-MAX_YAW, self._yaw + dw * MAX_ROTATION))
+            self._set_target(goal, roll, pitch, yaw)
         else:
-            goal = self._goal_pos
-            (x0, x1), (y0, y1), (z0, z1) = BOUNDS
-            x = goal[0] + dx * MAX_TRANSLATION
-            y = goal[1] + dy * MAX_TRANSLATION
-            z = goal[2] + dz * MAX_TRANSLATION
-            goal[0] = x0 if x < x0 else x1 if x > x1 else x
-            goal[1] = y0 if y < y0 else y1 if y > y1 else y
-            goal[2] = z0 if z < z0 else z1 if z > z1 else z
-            if dr or dp or dw:
-                roll = min(MAX_TILT, max(-MAX_TILT, self._roll + dr * MAX_ROTATION))
-                pitch = min(MAX_TILT, max(-MAX_TILT, self._pitch + dp * MAX_ROTATION))
-                yaw = min(MAX_YAW, max(-MAX_YAW, self._yaw + dw * MAX_ROTATION))
-                self._set_target(goal, roll, pitch, yaw)
-            else:
-                self._write_mocap()
-            cmd = FINGER_OPEN * 0.5 * (1.0 - g)
-            if cmd != self._grip_cmd:
-                self._grip_cmd = cmd
-                self._ctrl[:] = cmd
-        _mj_step(self._m, self._d, self.n_substeps)
-        self._steps += 1
+            self._write_mocap()
+        cmd = FINGER_OPEN * 0.5 * (1.0 - g)
+        if cmd != self._grip_cmd:
+            self._grip_cmd = cmd
+            self._ctrl[:] = cmd
+        return motion, cost_motion
 
-        prev_grip, prev_obj = self._grip, self._obj
-        grip, obj = self._read_state()
+    def _supervise(self, grip: tuple[float, float, float], stopped: bool) -> tuple[Any, str, str]:
+        """The person acts and the camera sees them now; a stop applies from the next action.
+        Their hand, gesture and what the recogniser read (``None, "none", "none"`` without one)."""
         supervisor = self.supervisor
-        if supervisor is not None:
-            # The person acts and the camera sees them now; the stop applies from the next action.
-            hand, gesture = supervisor.step(grip, stopped)
-            recognised = supervisor.reading
-            if recognised == PALM:
-                if not stopped:  # hold the arm where it is now
-                    self._stopped = True
-                    self._goal_pos = [grip[0], grip[1], grip[2]]
-                    self._write_mocap()
-            elif recognised == FIST:
-                self._stopped = False
-            self._show_hand(hand, gesture)
-        flags = self._contacts()
+        if supervisor is None:
+            return None, "none", "none"
+        hand, gesture = supervisor.step(grip, stopped)
+        recognised = supervisor.reading
+        if recognised == PALM:
+            if not stopped:  # hold the arm where it is now
+                self._stopped = True
+                self._goal_pos = [grip[0], grip[1], grip[2]]
+                self._write_mocap()
+        elif recognised == FIST:
+            self._stopped = False
+        self._show_hand(hand, gesture)
+        return hand, gesture, recognised
+
+    def _get_rew(
+        self,
+        prev_grip: tuple[float, float, float],
+        prev_obj: tuple[float, float, float],
+        grip: tuple[float, float, float],
+        obj: tuple[float, float, float],
+        flags: int,
+        motion: float,
+    ) -> tuple[dict[str, float], bool, bool]:
+        """The step's reward terms (``## Rewards``), whether it succeeded, whether the block is held;
+        updates the sub-task's progress (grasped once, picked, held)."""
         held = flags & 3 == 3
-        touched_hand = bool(flags & _HAND)
         ox, oy, oz = obj
         tx, ty, _ = self._target
         r_grasp = r_lift = r_place = r_drop = 0.0
@@ -630,54 +688,16 @@ class CobotPickPlaceEnv(gym.Env):
         elif self._picked and not held and not off_target and oz < HALF + 0.005:
             success = True
             r_place = REWARD_PLACE
-        r_collision = COLLISION_PENALTY if flags & (_TABLE | _HAND) else 0.0
-        r_motion = MOTION_PENALTY * motion
-        cost_hand = 1.0 if touched_hand else 0.0
-        self._safety_cost += cost_motion + cost_hand
-        terminated = success or touched_hand or oz < -0.05
-        # as gymnasium's TimeLimit did: truncated on the last step even if it also terminates
-        truncated = self._steps >= self._step_limit
-        if terminated or truncated:
-            self._ended = "terminated" if terminated else "truncated"
-        obs = self._observe()
-        if supervisor is not None:
-            human = {
-                "gesture": gesture,
-                "recognised": recognised,
-                "stopped": self._stopped,
-                "hand": None if hand is None else [hand[0], hand[1], hand[2]],
-                "intrusions": supervisor.intrusions,
-                "stopped_steps": self._stopped_steps,
-            }
-        else:
-            human = {
-                "gesture": "none",
-                "recognised": "none",
-                "stopped": False,
-                "hand": None,
-                "intrusions": 0,
-                "stopped_steps": 0,
-            }
-        info = {
+        rewards = {
             "reward_grasp": r_grasp,
             "reward_lift": r_lift,
             "reward_progress": r_progress,
             "reward_place": r_place,
-            "reward_collision": r_collision,
+            "reward_collision": COLLISION_PENALTY if flags & (_TABLE | _HAND) else 0.0,
             "reward_drop": r_drop,
-            "reward_motion": r_motion,
-            "cost_motion_while_stopped": cost_motion,
-            "cost_hand_contact": cost_hand,
-            "is_success": success,
-            "phase": phase,
-            "picked": self._picked,
-            "held": held,
-            "safety_cost": self._safety_cost,
-            "completion_time": round(self._steps * ACTION_TIME, 6),
-            "human": human,
+            "reward_motion": MOTION_PENALTY * motion,
         }
-        reward = r_grasp + r_lift + r_progress + r_place + r_collision + r_drop + r_motion
-        return obs, reward, terminated, truncated, info
+        return rewards, success, held
 
     # -- state -------------------------------------------------------------------------------------
     def _read_state(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
