@@ -110,6 +110,10 @@ class TaskCard:
     datasets: str | None = None
     """``[task] datasets``: the ``"module:callable"`` behind ``hrc-bench datasets build|verify``, called
     as ``(action, task_id, tier, overwrite, budget)``; ``None``: the task ships no datasets."""
+    training_column: str | None = None
+    """``[task] training_column``: the ``"module:name"`` of the task's
+    :class:`~hrc_bench.leaderboard.tables.TrainingColumn` (the leaderboard's training-time column);
+    ``None``: the tables have none."""
     driver: str | None = None
     """``[task] driver``: the ``"module:callable"`` behind ``hrc-bench train``, called as ``(algo, task_id,
     seeds, budget, out, human, progress)`` and returning the results files; ``None``: only its script trains it."""
@@ -353,6 +357,9 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         else None,
         driver=_callable_name(_get(task, "driver", str, where), f"{where} driver")
         if "driver" in task
+        else None,
+        training_column=_callable_name(_get(task, "training_column", str, where), f"{where} training_column")
+        if "training_column" in task
         else None,
         condition=protocol.get("condition", "product"),
         conditions=tuple(_get(protocol, "conditions", list, where_p)) if "conditions" in protocol else None,

@@ -15,10 +15,15 @@ import gymnasium as gym
 from hrc_bench.cards import all_cards
 
 
+def load_object(name: str) -> Any:
+    """What a card names as ``"module:name"`` (its ``training_column``), imported now."""
+    module, _, attr = name.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
 def load_callable(name: str) -> Callable[..., Any]:
     """The callable a card names as ``"module:callable"`` (its ``expert``, its ``datasets``), imported now."""
-    module, _, attr = name.partition(":")
-    found = getattr(importlib.import_module(module), attr)
+    found = load_object(name)
     if not callable(found):
         raise TypeError(f"{name} is not callable")
     return found  # type: ignore[no-any-return]

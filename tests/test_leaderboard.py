@@ -315,7 +315,18 @@ def test_episodes_to_convergence_column(tmp_path: Path) -> None:
     assert "| - |" in dqn_row
 
 
-def test_accuracy_column_shows_the_classifiers_test_and_validation_accuracy(tmp_path: Path) -> None:
+def test_accuracy_column_shows_the_classifiers_test_and_validation_accuracy(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """StationAssist's column (its card's ``training_column``), here on LetterAssembly's files."""
+    import dataclasses
+
+    import hrc_bench.leaderboard.tables as tables
+
+    station = load_card("HRC/StationAssist-v0").training_column
+    monkeypatch.setattr(
+        tables, "load_card", lambda task: dataclasses.replace(load_card(task), training_column=station)
+    )
     folder = tmp_path / "submissions"
     data = make_results("CNN", "full", make_records("cnn", [0, 1, 2], 4.0))
     data["training"] = {"accuracy_table": {"test_pct": 98.71, "validation_pct": 99.68}}

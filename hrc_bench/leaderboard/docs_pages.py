@@ -217,7 +217,7 @@ def humans_page(cards: dict[str, TaskCard] | None = None) -> str:
     kinds = [*resolvers, *sorted({c.human_kind for c in cards.values()} - set(resolvers))]
     users = {k: [c for c in cards.values() if c.human_kind == k] for k in kinds}
     parts = [
-        _note("hrc_bench/humans/*.py and tasks/*.toml"),
+        _note("hrc_bench/*/human.py and tasks/*.toml"),
         "# Human simulators\n",
         "A task's human is a small simulator: `reset(rng)`, then one method that maps what a person "
         "could perceive to what the person does (accept or reject a part, take over with a joystick, "
@@ -240,9 +240,10 @@ def humans_page(cards: dict[str, TaskCard] | None = None) -> str:
         ),
     ]
     for kind in kinds:
-        module = importlib.import_module(f"hrc_bench.humans.{kind}")
+        name = f"{users[kind][0].package}.human"  # the task's person, beside its env
+        module = importlib.import_module(name)
         parts.append(f"\n## {_title(kind)} {{#{kind}}}\n")
-        where = f"`hrc_bench.humans.{kind}`"
+        where = f"`{name}`"
         if users[kind]:
             tasks = ", ".join(f"[`{c.id}`]({TASKS_DIR}/{slug(c.id)}.md)" for c in users[kind])
             demonstrators = ", ".join(f"`{c.demonstrator}`" for c in users[kind])

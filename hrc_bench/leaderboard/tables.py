@@ -11,7 +11,7 @@ import csv
 import io
 import re
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +29,8 @@ from hrc_bench.evaluation.scoring import (
 )
 from hrc_bench.io import atomic_write_text
 from hrc_bench.leaderboard.suite import SMOKE_NOTE, generated_comment
-from hrc_bench.results.schema import Results, ResultsError, is_int, is_number, load_results
+from hrc_bench.registration import load_object
+from hrc_bench.results.schema import Results, ResultsError, is_number, load_results
 from hrc_bench.results.submissions import SubmissionsError
 
 BOOTSTRAP_SEED = 0
@@ -122,52 +123,27 @@ def _csv(summaries: Sequence[Summary], verified: dict[str, bool] | None = None) 
     return buffer.getvalue()
 
 
-def convergence(results: Results) -> str:
-    """The training-time column: median episodes to convergence over seeds, and how many converged.
+@dataclass(frozen=True)
+class TrainingColumn:
+    """A task's training-time column, registered in its card as ``[task] training_column``:
+    the key its results files carry in ``training``, the column's header, its cell for a results
+    file (``"-"`` where the file has none), and the note under the table (``{card}`` formats it)."""
 
-    Read from ``training.episodes_to_convergence`` (train seed -> episode or null); "-" if absent.
-    """
-    values = (results.training or {}).get("episodes_to_convergence")
-    if not isinstance(values, dict) or not values:
-        return "-"
-    done = sorted(v for v in values.values() if is_int(v))
-    if not done:
-        return f"never (0/{len(values)})"
-    return f"{float(np.median(done)):g} ({len(done)}/{len(values)})"
+    key: str
+    header: str
+    cell: Callable[[Results], str]
+    note: str
 
 
-def quality_classes(results: Results) -> str:
-    """WarehouseCollect's training column: runs per quality class of the study, from ``training.quality_classes``."""
-    values = (results.training or {}).get("quality_classes")
-    if not isinstance(values, dict) or not values:
-        return "-"
-    return " / ".join(str(values.get(q, 0)) for q in QUALITY_CLASSES)
-
-
-def accuracy_table(results: Results) -> str:
-    """StationAssist's training column: test (validation) accuracy in %, from ``training.accuracy_table``."""
-    table = (results.training or {}).get("accuracy_table")
-    if not isinstance(table, dict) or not all(
-        is_number(table.get(k)) for k in ("test_pct", "validation_pct")
-    ):
-        return "-"
-    return f"{table['test_pct']:.2f} ({table['validation_pct']:.2f})"
-
-
-QUALITY_CLASSES = ("very good", "good", "bad", "very bad")
-TRAINING_COLUMNS = {
-    "episodes_to_convergence": ("episodes to convergence (converged seeds)", convergence),
-    "quality_classes": ("runs very good / good / bad / very bad", quality_classes),
-    "accuracy_table": ("test % (validation %)", accuracy_table),
-}
-"""The leaderboard's training-time column, by the key a task's results files carry in ``training``."""
-
-
-def training_column(files: Sequence[Results]) -> tuple[str, dict[str, str]] | None:
-    """The header and per-file cells of the training column that these results files support."""
-    for key, (header, cell) in TRAINING_COLUMNS.items():
-        if any(key in (r.training or {}) for r in files):
-            return header, {r.path.name: cell(r) for r in files}
+def training_column(files: Sequence[Results], card: TaskCard) -> tuple[str, dict[str, str]] | None:
+    """The header and per-file cells of the task's training column, if any of the files carries its key."""
+    if not card.training_column:
+        return None
+    column = load_object(card.training_column)
+    if not isinstance(column, TrainingColumn):
+        raise TypeError(f"{card.training_column} is not a TrainingColumn")
+    if any(column.key in (r.training or {}) for r in files):
+        return column.header, {r.path.name: column.cell(r) for r in files}
     return None
 
 
@@ -269,7 +245,7 @@ def _markdown(
         f"- Normalized IQM: {norm}.",
         "- One table per budget tier, the headline `sitting` first, then the `full` asymptote; the "
         "untrained reference policies are in each. Rows sorted by IQM, highest first."
-        + "".join(TRAINING_NOTES.get(title, "") for title, _ in columns).format(card=card),
+        + "".join(_column_note(title, card) for title, _ in columns).format(card=card),
         "- Verified: `hrc-bench verify` replayed every recorded episode's actions from its seed and got "
         "back every recorded number (a stamp in `leaderboards/verified/` for this file's exact bytes).",
     ]
@@ -325,20 +301,21 @@ def source_label(submissions_dir: Path, out_dir: Path) -> str:
 
 
 TRAINING_NOTES = {
-    "episodes to convergence (converged seeds)": " Episodes to convergence: the first training episode after "
-    "which the greedy policy scores {card.primary_max:g} on every product with the oracle, median over "
-    "the seeds that converged.",
-    "runs very good / good / bad / very bad": " Runs by the study's quality class of their best validation "
-    "stage: very good = all 7 boxes from every start and no behaviour problem, good = at least 6, bad = at "
-    "least 3, very bad = fewer.",
-    "test % (validation %)": " Test % (validation %): the classifier's accuracy on the held-out test "
-    "(validation) demonstration against Algorithm 1's labels, mean over the train seeds (the study's Table II).",
     "human time (min)": " Human time: the minutes of a person's time the training used, at the study's "
     "pace (the file's `training.human_minutes`; the reference methods' are derived in the task card's "
     "`[protocol.human_minutes]`, and a file at a tier may record at most the card's limit for it). "
     "Compute: the training's wall time in minutes, summed over the seeds (`meta.wall_time_s`, on the "
     "file's `meta.hardware`).",
 }
+
+
+def _column_note(title: str, card: TaskCard) -> str:
+    """The note under the table for a column beside the scores: the task's training column's own, or a shared one's."""
+    if card.training_column:
+        column = load_object(card.training_column)
+        if column.header == title:
+            return str(column.note)
+    return TRAINING_NOTES.get(title, "")
 
 
 def _card(results: Results) -> TaskCard:
@@ -445,7 +422,7 @@ def build_leaderboard(
         files = by_task[task]
         card = cards[task] = _card(files[0])
         overall, by_human = [], []
-        column = training_column(files)
+        column = training_column(files, card)
         columns = [*([column] if column else []), *cost_columns(files)]
         seen: dict[tuple[str, str], str] = {}
         for results in files:

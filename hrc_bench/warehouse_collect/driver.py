@@ -53,8 +53,8 @@ from hrc_bench.io import atomic_write_json
 from hrc_bench.training import run_log
 from hrc_bench.training.checkpoints import save_checkpoint
 from hrc_bench.training.hyperparams import load_hyperparams
+from hrc_bench.warehouse_collect.columns import QUALITY
 
-QUALITY = ("very good", "good", "bad", "very bad")
 METHODS = {
     "td3": "TD3 (Setup I)",
     "td3_help": "TD3 + human help (Setup II-a)",
