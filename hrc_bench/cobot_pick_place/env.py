@@ -274,15 +274,9 @@ class CobotPickPlaceEnv(gym.Env):
     timestep is the largest that keeps the simulation stable and accurate. It is the largest
     at which MuJoCo simulates the robot's contacts and the fingers' joint limits as the model
     authors them: their solref time constant is 0.01 s, and MuJoCo (``refsafe``) replaces a
-    time constant below 2 timesteps by 2 timesteps, softening the grasp. Measured over 400
-    states of scripted and noisy pick-and-place (free motion, grasps, carrying, pushes), one
-    action at 0.005 s ends a mean 0.37 mm (p99 0.65 mm) from the same action simulated at 0.5 ms for the grip point
-    (1.5% of a full 25 mm step) and 0.34 mm (p99 5.8 mm) for the block; a block carried for
-    4 s of random motion stays in the fingers, within 2.1 mm (max 3.8 mm) of where the 0.5 ms
-    simulation has it. At 0.01 s the errors are 2 to 4 times larger (block p99 18 mm per
-    action, 7.9 mm after the carry); Fetch's own 0.002 s cuts them by 2 to 3 at 2.5 times
-    the cost. ``tests/test_cobot_pick_place.py`` re-measures this (against 1 ms). The action
-    lasts 0.1 s (10 Hz control; 0.25 m/s along an axis at a full action, a collaborative
+    time constant below 2 timesteps by 2 timesteps, softening the grasp.
+    ``tests/test_cobot_pick_place.py`` measures the error of an action against 1 ms and at
+    0.01 s. The action lasts 0.1 s (10 Hz control; 0.25 m/s along an axis at a full action, a collaborative
     speed) so that the arm follows it: the grip point covers 95% of a commanded 2.5 cm step
     within the action (90% within Fetch's 0.04 s).
 

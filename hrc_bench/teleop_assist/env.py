@@ -222,13 +222,8 @@ class TeleopAssistEnv(gym.Env):
     largest timestep that keeps the simulation stable and accurate. The fingers' joint
     limits and the contacts have a solref time constant of 0.01 s, and MuJoCo (``refsafe``)
     replaces a time constant below 2 timesteps by 2 timesteps, softening the grasp above
-    0.005 s. Measured against 1 ms (``tests/test_teleop_assist.py`` re-measures it) over
-    scripted and noisy reach and pick-and-place steps (free motion, descents, grasps,
-    carrying): at 0.005 s one step ends a mean 0.36 mm (p99 0.61 mm) from the 1 ms simulation
-    for the grip point (1.5% of a full 25 mm step; reach 0.43 mm) and 0.09 mm (p99 0.9 mm) for
-    the cube. At 0.01 s the errors are 2.3 to 3 times larger (grip 0.84 mm, cube p99 3.0 mm);
-    Fetch's own 0.002 s cuts them by 3 to 4 at 2.5 times the cost. 10 Hz control at
-    0.25 m/s per axis lets the arm follow a full step within it.
+    0.005 s. ``tests/test_teleop_assist.py`` measures the error of a step against 1 ms and at
+    0.01 s. 10 Hz control at 0.25 m/s per axis lets the arm follow a full step within it.
 
     ## Human Model
     ``human``: a teleop-partner profile name or :class:`TeleopPartnerProfile` (default

@@ -153,14 +153,11 @@ class WarehouseCollectEnv(gym.Env):
     (or before the first ``reset``) raises ``RuntimeError``: call ``reset()``.
 
     ## Physics
-    MuJoCo model ``warehouse_collect.xml`` (beside this module), timestep 0.02 s, 20 substeps per action. The
-    timestep is the largest that keeps the simulation stable and accurate: over states from
-    random driving (wall and box contacts included), one 400 ms action at 0.02 s ends a mean
-    1.9 mm (p99 4.6 mm) from the same action simulated at 0.5 ms, without the chassis lifting
-    off: 3% of the 61 mm a full-speed action covers. At 0.04 s the error is 3.2 times larger
-    (6.0 mm, p99 15 mm); 0.01 s would cut it to 0.6 mm at twice the cost.
-    ``tests/test_warehouse_collect.py`` re-measures this (against 1 ms). The wheels are velocity servos with a torque limit, so the robot
-    accelerates like a small robot rather than instantly.
+    MuJoCo model ``warehouse_collect.xml`` (beside this module), timestep 0.02 s, 20 substeps
+    per action: the largest timestep that keeps the simulation stable and accurate
+    (``tests/test_warehouse_collect.py`` measures the error of an action against 1 ms and at
+    0.04 s). The wheels are velocity servos with a torque limit, so the robot accelerates like
+    a small robot rather than instantly.
 
     ## Human Model
     ``human=None`` or ``"none"`` (default): the robot acts alone. ``human="<profile>"`` (or a
