@@ -401,12 +401,13 @@ def _action_errors(dt: float, pairs, ref_dt: float = 0.001) -> tuple[np.ndarray,
 def test_timestep_is_the_largest_accurate_one(manipulation_states):
     """0.005 s: the largest at which the contacts keep their authored time constant; accurate there.
 
-    Measured (2026-12, against 0.5 ms) over 400 states of scripted and noisy pick-and-place (free motion, grasps, carrying, pushes), one action at 0.005 s ends a mean 0.37 mm (p99
-    0.65 mm) from the same action simulated at 0.5 ms for the grip point (1.5% of a full 25 mm step)
-    and 0.34 mm (p99 5.8 mm) for the block; a block carried for 4 s of random motion stays in the
-    fingers, within 2.1 mm (max 3.8 mm) of where the 0.5 ms simulation has it. At 0.01 s the errors
-    are 2 to 4 times larger (block p99 18 mm per action, 7.9 mm after the carry); Fetch's own 0.002
-    s cuts them by 2 to 3 at 2.5 times the cost. The test re-measures it against 1 ms.
+    Measured (2026-12, against 0.5 ms) over 400 states of scripted and noisy pick-and-place (free
+    motion, grasps, carrying, pushes), one action at 0.005 s ends a mean 0.37 mm (p99 0.65 mm) from
+    the same action simulated at 0.5 ms for the grip point (1.5% of a full 25 mm step) and 0.34 mm
+    (p99 5.8 mm) for the block; a block carried for 4 s of random motion stays in the fingers,
+    within 2.1 mm (max 3.8 mm) of where the 0.5 ms simulation has it. At 0.01 s the errors are 2 to
+    4 times larger (block p99 18 mm per action, 7.9 mm after the carry); Fetch's own 0.002 s cuts
+    them by 2 to 3 at 2.5 times the cost. The test re-measures it against 1 ms.
     """
     m = cpp.build_model()
     assert m.opt.timestep == cpp.TIMESTEP == 0.005 and cpp.SUBSTEPS == 20
