@@ -145,15 +145,12 @@ def check_action(action: Any) -> list[float]:
     return check_box_action(action, -1.0, 1.0, 7, ACTION_MEANING)
 
 
-def _qmul(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, float, float]:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
+def _qmul(a: Any, b: Any) -> tuple[float, float, float, float]:
+    """The quaternion product ``a b`` (MuJoCo's ``mju_mulQuat``)."""
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    w, x, y, z = out.tolist()
+    return w, x, y, z
 
 
 def orientation(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
@@ -165,12 +162,14 @@ def orientation(roll: float, pitch: float, yaw: float) -> tuple[float, float, fl
 
 
 def _rotate(q: tuple[float, ...], v: tuple[float, float, float]) -> tuple[float, float, float]:
-    """The vector ``v`` rotated by the unit quaternion ``q``."""
+    """The vector ``v`` rotated by the unit quaternion ``q``: ``q v q*``. (MuJoCo's ``mju_rotVecQuat``
+    rounds differently in the last bits, which would change the place phase's start states.)"""
     _, x, y, z = _qmul(_qmul(q, (0.0, *v)), _conj(q))
     return x, y, z
 
 
 def _conj(q: tuple[float, ...]) -> tuple[float, float, float, float]:
+    """The conjugate quaternion (the inverse rotation of a unit one)."""
     return q[0], -q[1], -q[2], -q[3]
 
 
