@@ -1,1 +1,3 @@
-"""HRC/CobotPickPlace-v0: the env, the gesture supervisor and its profiles, the scripted pick and place, the offline datasets."""
+"""HRC/CobotPickPlace-v0 (the CQL-SAC study): the env, the gesture supervisor (human) and its
+profiles, the scripted pick and place (expert), the offline datasets, the CQL-SAC / SAC / BC driver,
+the leaderboard's columns."""

@@ -1,1 +1,2 @@
-"""The tasks' environments, one module per task. Imported lazily through string entry points."""
+"""What the tasks' environments share: action, option and render checks and the human's random
+streams (:mod:`common`), gymnasium-robotics' Fetch model (:mod:`fetch`). Each env is in its task's package."""

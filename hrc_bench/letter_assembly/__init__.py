@@ -1,1 +1,3 @@
-"""HRC/LetterAssembly-v0: the env and its vector env, the oracle acceptor and its profiles, the expert, the demonstrations, the DQfD driver."""
+"""HRC/LetterAssembly-v0 (the TLPC / DQfD study): the env and its vector env, the oracle acceptor
+(human) and its profiles, the scripted expert, the teaching-phase demonstrations, the DQfD / DQN
+driver, the leaderboard's training column."""

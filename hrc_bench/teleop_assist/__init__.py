@@ -1,1 +1,3 @@
-"""HRC/TeleopAssist-v0 and its pick-and-place variant: the env, the teleop partner and its profiles, arbitration (fusion), DTW, the TQC + HER driver."""
+"""HRC/TeleopAssist-v0 and its pick-and-place variant (the TQC study): the env, the teleop partner
+(human) and its profiles, the scripted guidance (expert), the arbitration (fusion), DTW, the TQC + HER
+driver."""

@@ -1,1 +1,3 @@
-"""HRC/WarehouseCollect-v0: the env, the joystick helper and its profiles, the scripted collector, the TD3 stages driver."""
+"""HRC/WarehouseCollect-v0 (the Hu-bot study): the env and its MJCF, the joystick helper (human)
+and its profiles, the scripted collector (expert), the TD3 Setup I / II driver, the leaderboard's
+training column."""
