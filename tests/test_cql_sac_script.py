@@ -79,7 +79,9 @@ def test_smoke_budget_writes_results_and_a_leaderboard_row(tmp_path, monkeypatch
     path = out / "submissions" / f"{algo}_mixed_cobot_pick_place_smoke.json"
     results = load_results(path)  # validates it
     assert results.meta["method"] == method and results.meta["budget"] == "smoke"
-    per_condition = len(card.eval_seeds) * len(card.test_humans) * card.episodes_per_product
+    at_smoke = card.evaluated_at("smoke")  # smoke evaluates fewer episodes per condition
+    assert at_smoke.episodes_per_product < card.episodes_per_product
+    per_condition = len(card.eval_seeds) * len(card.test_humans) * at_smoke.episodes_per_product
     assert len(results.records) == 3 * per_condition
     assert {r["phase"] for r in results.records} == {"pick", "place", "pick_and_place"}
     assert {r["human"] for r in results.records} == set(card.test_humans)

@@ -313,7 +313,8 @@ def run_seed(
             done = phases[phase]
             this_attempt += run_log.this_attempt_s(done["train_wall_time_s"], done.get("resumed_from", []))
     chained = ChainedPolicy(policies["pick"], policies["place"])
-    records = evaluate(chained, card, policy_id=algo, train_seed=seed, progress=progress)
+    # a tier may evaluate fewer episodes than the protocol (smoke's episodes_per_condition)
+    records = evaluate(chained, card.evaluated_at(budget), policy_id=algo, train_seed=seed, progress=progress)
     summary = {
         "records": records,
         "phases": phases,

@@ -13,7 +13,7 @@ import gymnasium as gym
 
 from hrc_bench.evaluation.speed import physics_share
 
-STEPS = 1500
+STEPS = 1000
 REPEATS = 3  # the figures in the benchmarks' docstrings were measured as the best of 5 runs of 2,000 steps
 
 
