@@ -174,8 +174,22 @@ def human_human_episodes(env_id: str, seeds: int) -> tuple[list[bool], list[floa
 def test_human_human_calibration_lands_near_the_study():
     """Two held-out novices per pair reach the ball about as often and as fast as the study's pairs.
 
-    The study: 44.0 +- 27.2% success, 8.0 +- 3.5 s. The full calibration (50 seeds per test
-    profile) is in the card; here 20 seeds per profile, with room for their sampling error.
+    The study: 44.0 +- 27.2% success, 8.0 +- 3.5 s. Here 20 seeds per profile, with room for their
+    sampling error. The full calibration (2026-12), as measured:
+
+    **Calibration** (reach). The held-out novices (``hesitant-novice``, ``shaky-novice``,
+    ``hasty-novice``, ``lost-novice``; :data:`hrc_bench.teleop_assist.profiles.TELEOP_PARTNERS`)
+    were tuned, mainly through their depth misjudgement, skill, peak speed and dwell, until two
+    partners of one profile in ``control="human_human"`` land near the study's human-human reaching
+    (44.0 +- 27.2% success in 13 s, 8.0 +- 3.5 s). Measured over 50 episodes per profile (reset
+    seeds ``episode_seed(1000, i)``, i < 50): success 44%, 64%, 48%, 30% (mean 46.5%, sd 12% across
+    profiles); time of the successful episodes 9.4 +- 1.0, 7.3 +- 1.3, 5.4 +- 1.2, 8.6 +- 1.3 s (7.5
+    +- 1.9 s over all). The study's 8.0 s is read as the time of successful trials: counting
+    failures at 13 s as its definition says, a 56% failure rate alone would make the mean at least
+    7.3 s (ours is 10.5 s). Alone (``control="human"``) they succeed in 36% (30, 52, 40, 20%), in
+    7.5 +- 1.9 s; with the scripted expert guidance (``human_agent``) in 100%, in 0.85 s, the
+    agent's weight averaging 0.84 (the study: 96.0 +- 8.4%, more than 80% less time, weights 0.74 to
+    0.95).
     """
     success, times = human_human_episodes("HRC/TeleopAssist-v0", 20)
     assert 0.30 <= np.mean(success) <= 0.60
@@ -207,8 +221,17 @@ def test_pick_and_place_judges_the_cube_against_the_gripper_up_close():
 def test_human_human_pick_and_place_calibration_lands_near_the_study():
     """Two held-out novices complete pick-and-place a little more often than they reach (the study).
 
-    The full calibration (50 seeds per test profile) is in the partner's docstring: 52.5% success
-    in 23.0 +- 4.5 s (the study: 19.5 +- 2.8 s); here 12 seeds per profile, with room for their error.
+    Here 12 seeds per profile, with room for their error. The full calibration (2026-12), as measured:
+
+    **Calibration** (pick-and-place, the same profiles; ``CLOSE_RANGE`` is the one parameter set for
+    it). The study: human-human success "not affected by the task complexity and even a little
+    higher than in the reaching task", in 19.5 +- 2.8 s. Over 50 episodes per profile (seeds as
+    above) in ``human_human``: success 42%, 70%, 76%, 22% (mean 52.5%, against 46.5% reaching),
+    successful episodes 26.2 +- 2.9, 22.1 +- 4.0, 21.4 +- 4.9, 25.1 +- 2.8 s (23.0 +- 4.5 s over
+    all: 3.5 s slower than the study's, as these novices' speeds are set by the reaching
+    calibration); alone (``human``) 51.5%, in 22.9 +- 4.4 s. Without the close-range judgement they
+    completed 1% (their 10-20 cm misjudgement is too coarse for a 5 cm cube); a range of 15 cm gives
+    46.5% in 22.8 s, 20 cm 61% in 22.5 s, 30 cm 77.5% in 20.4 s (20 episodes per profile).
     """
     success, times = human_human_episodes("HRC/TeleopAssistPickPlace-v0", 12)
     assert 0.35 <= np.mean(success) <= 0.75

@@ -257,6 +257,13 @@ def test_timestep_is_the_largest_accurate_one(driving_states):
 
 
 def test_scripted_collector_and_random_policy_anchor_the_task():
+    """The scripted collector finds all 7 boxes from every start, in about 93 of the 200 steps.
+
+    That length calibrated ``WHEEL_SPEED`` to the study's difficulty. Measured at the full budget
+    (2026-12, 10 runs each): at 8.5 rad/s TD3 collected all 7 boxes in 72 steps, too easy a task for
+    the human helper to fix anything; at 3.4 rad/s (132 scripted steps) TD3 averaged 5.7 boxes; at
+    5.1 rad/s, 6.6 boxes. The study's TD3: 6.7 boxes in 180 steps.
+    """
     env = gym.make(TASK)
     scripted, random = ScriptedCollector(), RandomPolicy(env.action_space)
     lengths = []
@@ -264,7 +271,7 @@ def test_scripted_collector_and_random_policy_anchor_the_task():
         ep = run_episode(env, scripted, seed=start, options={"start": start})
         assert ep.info["total_success"] == 7
         lengths.append(ep.length)
-    # The wheel speed is calibrated with this (WHEEL_SPEED's docstring): 93 of 200 steps.
+    # The wheel speed is calibrated with this (the docstring): 93 of 200 steps.
     assert 88 <= np.mean(lengths) <= 98
     boxes = [
         run_episode(env, random, seed=s, options={"start": s % 7}).info["total_success"] for s in range(5)

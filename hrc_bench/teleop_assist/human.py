@@ -32,29 +32,12 @@ other: while the gripper goes to the cube, and while the held cube goes to the t
 the misjudgement of where the sub-goal is shrinks with the square of their distance, in full
 from ``CLOSE_RANGE`` (17 cm) on. (Reaching a ball in free space has no such cue.)
 
-**Calibration** (reach). The held-out novices (``hesitant-novice``, ``shaky-novice``,
-``hasty-novice``, ``lost-novice``; :data:`hrc_bench.teleop_assist.profiles.TELEOP_PARTNERS`) were
-tuned, mainly through their depth misjudgement, skill, peak speed and dwell, until two
-partners of one profile in ``control="human_human"`` land near the study's human-human
-reaching (44.0 +- 27.2% success in 13 s, 8.0 +- 3.5 s). Measured over 50 episodes per
-profile (reset seeds ``episode_seed(1000, i)``, i < 50): success 44%, 64%, 48%, 30% (mean 46.5%,
-sd 12% across profiles); time of the successful episodes 9.4 +- 1.0, 7.3 +- 1.3, 5.4 +- 1.2,
-8.6 +- 1.3 s (7.5 +- 1.9 s over all). The study's 8.0 s is read as the time of successful
-trials: counting failures at 13 s as its definition says, a 56% failure rate alone would make
-the mean at least 7.3 s (ours is 10.5 s). Alone (``control="human"``) they succeed in 36% (30,
-52, 40, 20%), in 7.5 +- 1.9 s; with the scripted expert guidance (``human_agent``) in 100%, in
-0.85 s, the agent's weight averaging 0.84 (the study: 96.0 +- 8.4%, more than 80% less time,
-weights 0.74 to 0.95).
-
-**Calibration** (pick-and-place, the same profiles; ``CLOSE_RANGE`` is the one parameter set
-for it). The study: human-human success "not affected by the task complexity and even a little
-higher than in the reaching task", in 19.5 +- 2.8 s. Over 50 episodes per profile (seeds as
-above) in ``human_human``: success 42%, 70%, 76%, 22% (mean 52.5%, against 46.5% reaching),
-successful episodes 26.2 +- 2.9, 22.1 +- 4.0, 21.4 +- 4.9, 25.1 +- 2.8 s (23.0 +- 4.5 s over
-all: 3.5 s slower than the study's, as these novices' speeds are set by the reaching
-calibration); alone (``human``) 51.5%, in 22.9 +- 4.4 s. Without the close-range judgement
-they completed 1% (their 10-20 cm misjudgement is too coarse for a 5 cm cube); a range of 15
-cm gives 46.5% in 22.8 s, 20 cm 61% in 22.5 s, 30 cm 77.5% in 20.4 s (20 episodes per profile).
+**Calibration.** The held-out novices (``hesitant-novice``, ``shaky-novice``, ``hasty-novice``,
+``lost-novice``; :data:`hrc_bench.teleop_assist.profiles.TELEOP_PARTNERS`) are tuned, mainly
+through their depth misjudgement, skill, peak speed and dwell, until two partners of one profile
+in ``control="human_human"`` land near the study's human-human numbers; ``CLOSE_RANGE`` is the
+one parameter set for pick-and-place. The measurements are in
+``tests/test_teleop_partner.py``'s calibration tests.
 
 All randomness comes from the generator passed to :meth:`TeleopPartner.reset` (the env
 derives it from the reset seed on the human stream): the noise and tremor on one child

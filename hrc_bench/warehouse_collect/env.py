@@ -58,12 +58,8 @@ SUBSTEPS = 20
 WHEEL_SPEED = 5.1
 """Wheel speed (rad/s) of action 1; 0.03 m wheels, so about 0.15 m/s of travel.
 
-Calibrated to the study's difficulty. The scripted controller, which knows where the boxes
-are, needs 93 of the 200 steps at this speed. Measured at the full budget (10 runs each):
-- 8.5 rad/s: TD3 collected all 7 boxes in 72 steps, too easy a task for the human helper to
-  fix anything;
-- 3.4 rad/s (132 scripted steps): TD3 averaged 5.7 boxes;
-- 5.1 rad/s: TD3 averaged 6.6 boxes. The study's TD3: 6.7 boxes in 180 steps."""
+Calibrated to the study's difficulty (TD3 at the full budget near the study's 6.7 boxes; the
+measurements are in ``tests/test_warehouse_collect.py``'s anchor test)."""
 IR_RANGE = 0.2
 """Infrared sensors see up to 0.2 m; the reading is 1 - distance / 0.2, and 0 when nothing is near."""
 _IR_SCALE = 1.0 / IR_RANGE
