@@ -20,10 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from cql_sac import selection_key  # the rule that kept each epoch
+from hrc_bench.cobot_pick_place.driver import METHODS, selection_key  # the rule that kept each epoch
 
-FILES = {"cql_sac": "CQL-SAC", "sac": "SAC offline", "bc": "Behaviour cloning"}
+FILES = METHODS  # algo -> method name, as in the results files
 ROWS = (
     ("eval_success", "evaluation success"),
     ("eval_return", "evaluation return"),
