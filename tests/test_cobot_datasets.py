@@ -234,11 +234,8 @@ def test_the_cli_builds_a_tiers_sitting_datasets_and_a_missing_one_names_its_com
 
 @pytest.mark.expensive
 def test_the_cards_sitting_counts_are_the_rules_at_full_size():
-    """Builds the mixed tier's sitting datasets as the card sets them (about a minute): the tier the
-    reference methods train on, and the one whose count the rule's discarded draws make hardest to get
-    right. The expert and noisy tiers' counts follow the same rule, checked by their build (a card
-    whose count is not the rule's is refused in one line, as the small-size tests show)."""
-    for tier in ("mixed",):
+    """Builds every tier's sitting datasets as the card sets them (about 2 minutes of one core)."""
+    for tier in ("expert", "noisy", "mixed"):
         paths = cobot_datasets.build_sitting(TASK, tier)  # refuses a count that is not the rule's
         info = cobot_datasets.card_of(cobot_datasets.load(TASK, tier, "pick", "sitting"))["sitting"]
         assert len(paths) == 2 and info["pairs_steps_drawn"] <= info["sitting_steps"] == 18000
