@@ -169,12 +169,18 @@ class TaskCard:
 
     def evaluated_at(self, budget: str) -> TaskCard:
         """The card as a run at ``budget`` is evaluated: a tier may evaluate fewer episodes per condition
-        (its ``episodes_per_condition``, e.g. TeleopAssist's ``smoke``); any other budget, ``none``
-        included, evaluates the card's number."""
+        (its ``episodes_per_condition``, e.g. TeleopAssist's ``smoke``) and on fewer eval seeds (its
+        ``eval_seeds``: the first that many of the card's, e.g. StationAssist's ``smoke``); any other
+        budget, ``none`` included, evaluates the card's protocol."""
         tier = self.budgets.get(budget)
-        if tier is None or "episodes_per_condition" not in tier.values:
+        if tier is None:
             return self
-        return replace(self, episodes_per_product=tier["episodes_per_condition"])
+        changes: dict[str, Any] = {}
+        if "episodes_per_condition" in tier.values:
+            changes["episodes_per_product"] = tier["episodes_per_condition"]
+        if "eval_seeds" in tier.values:
+            changes["eval_seeds"] = self.eval_seeds[: tier["eval_seeds"]]
+        return replace(self, **changes) if changes else self
 
     def human_minutes_for(self, budget: str, policy: str) -> float | None:
         """The card's human minutes for a reference method's training at ``budget``, or ``None``."""
@@ -383,6 +389,15 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
             f"{where_p}: eval_seeds must be disjoint from train_seeds; both have "
             f"{sorted(set(card.train_seeds) & set(card.eval_seeds))}"
         )
+    for tier in card.budgets.values():
+        for key in ("eval_seeds", "episodes_per_condition"):
+            if key in tier.values and tier[key] < 1:
+                raise CardError(f"{path} [protocol.budgets.{tier.name}]: {key} must be at least 1, got {tier[key]}")
+        if "eval_seeds" in tier.values and tier["eval_seeds"] > len(card.eval_seeds):
+            raise CardError(
+                f"{path} [protocol.budgets.{tier.name}]: eval_seeds = {tier['eval_seeds']} is more than the "
+                f"protocol's {len(card.eval_seeds)} eval seeds"
+            )
     if set(card.train_humans) & set(card.test_humans):
         raise CardError(
             f"{path} [humans]: test profiles must be held out from train; both have "

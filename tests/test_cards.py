@@ -70,6 +70,12 @@ def test_warehouse_collect_protocol_numbers():
         (lambda d: d["task"].update(max_episode_steps="50"), r"'max_episode_steps' must be int"),
         (lambda d: d["task"].pop("expert"), r"missing key 'expert'"),
         (lambda d: d["task"].update(expert="ExpertPolicy"), r'expert must be "module:callable"'),
+        (lambda d: d["humans"].update(profiles="hrc-bench.profiles"), r"profiles must be a module name"),
+        (
+            lambda d: d["protocol"]["budgets"]["smoke"].update(eval_seeds=9),
+            r"smoke\]: eval_seeds = 9 is more than the protocol's 3 eval seeds",
+        ),
+        (lambda d: d["protocol"]["budgets"]["smoke"].update(eval_seeds=0), r"eval_seeds must be at least 1"),
     ],
 )
 def test_malformed_card_clear_error(edit, match):
@@ -149,3 +155,14 @@ def test_the_datasets_command_goes_to_the_cards_entry_and_refuses_a_task_without
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert "HRC/WarehouseCollect-v0 has no demonstration datasets" in err and "HRC/CobotPickPlace-v0" in err
+
+
+def test_a_tier_may_evaluate_fewer_seeds_and_episodes_than_the_protocol():
+    """StationAssist's smoke evaluates its first eval seed; CobotPickPlace's 2 episodes per condition;
+    every other tier the card's whole protocol."""
+    station, cobot = load_card("HRC/StationAssist-v0"), load_card("HRC/CobotPickPlace-v0")
+    assert station.evaluated_at("smoke").eval_seeds == station.eval_seeds[:1] and len(station.eval_seeds) == 3
+    assert cobot.evaluated_at("smoke").episodes_per_product == 2 < cobot.episodes_per_product
+    for card in (station, cobot):
+        for budget in ("sitting", "full", "none"):
+            assert card.evaluated_at(budget) == card

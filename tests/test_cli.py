@@ -130,6 +130,15 @@ def test_evaluate_importable_callable(tmp_path, capsys, monkeypatch):
             ["train", "--algo", "dqfd", "--task", TASK, "--seeds", "0", "--no-progress"],
             "hrc-bench datasets build",
         ),
+        (
+            ["train", "--algo", "dqfd", "--task", "HRC/CobotPickPlace-v0"],
+            "HRC/CobotPickPlace-v0 has no `hrc-bench train` driver",
+        ),
+        (
+            ["train", "--algo", "dqfd", "--task", "HRC/WarehouseCollect-v0", "--no-progress"],
+            "HRC/WarehouseCollect-v0 trains td3, td3_help",
+        ),
+        (["train", "--algo", "td3", "--task", TASK, "--no-progress"], f"{TASK} trains dqfd, dqn"),
         (["datasets", "verify", "--task", TASK], "hrc-bench datasets build --task"),
         (["datasets", "build", "--task", TASK, "--tier", "great"], "unknown dataset tier"),
     ],

@@ -238,10 +238,13 @@ def test_baseline_script_at_smoke_budget(tmp_path, capsys, monkeypatch):
     assert _run_script([*args, "--no-progress"]) == 0
     printed, err = capsys.readouterr()
     assert f"cnn d1 seed 0: finished earlier, reusing its results ({base / 'seed0' / 'eval.json'})" in err
-    assert "closed loop on 9 episodes" in printed
+    assert (
+        "closed loop on 3 episodes" in printed
+    )  # smoke evaluates the first eval seed (the card's eval_seeds)
     path = out / "submissions" / "cnn_d1_station_assist_small_smoke.json"
     results = load_results(path)
-    assert len(results.records) == 9 and {r["human"] for r in results.records} == {"slow", "hasty", "short"}
+    assert len(results.records) == 3 and {r["human"] for r in results.records} == {"slow", "hasty", "short"}
+    assert {r["eval_seed"] for r in results.records} == {load_card(SMALL).eval_seeds[0]}
     table = results.training["accuracy_table"]
     assert table["train"] == "D1" and table["validation"] == "D3" and 0 <= table["test_pct"] <= 100
     assert all("waiting_time" in r and "safety_violations" in r for r in results.records)

@@ -118,8 +118,13 @@ def train_seed(
     save_model(model, run_dir / "model.pt")
     accuracy = _accuracies(model, demos, split)
     start = time.perf_counter()
-    records = evaluate(
-        CNNPolicy(model), card, policy_id=f"cnn-{tag}", train_seed=seed, env_id=task, progress=progress
+    records = evaluate(  # a tier may evaluate fewer episodes than the protocol (smoke's eval_seeds)
+        CNNPolicy(model),
+        card.evaluated_at(budget),
+        policy_id=f"cnn-{tag}",
+        train_seed=seed,
+        env_id=task,
+        progress=progress,
     )
     summary = {
         "records": records,
