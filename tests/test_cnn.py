@@ -211,6 +211,7 @@ def test_baseline_script_at_smoke_budget(tmp_path, capsys, monkeypatch):
     give, and validation beats always answering the commonest label. Then again without it: the seed
     reused, accuracy reported, results written."""
     from hrc_bench.results.schema import load_results
+    from hrc_bench.results.submissions import validate
 
     sd.build(SMALL, ["D1", "D3", "D4"])  # the split the script uses by default (D2 is not read)
     monkeypatch.setenv("HRC_BENCH_RAY_NODE_ID", "node-2")
@@ -243,6 +244,7 @@ def test_baseline_script_at_smoke_budget(tmp_path, capsys, monkeypatch):
     )  # smoke evaluates the first eval seed (the card's eval_seeds)
     path = out / "submissions" / "cnn_d1_station_assist_small_smoke.json"
     results = load_results(path)
+    validate(path)  # what the leaderboard asks of it: the smoke tier's eval seeds, every test assembler
     assert len(results.records) == 3 and {r["human"] for r in results.records} == {"slow", "hasty", "short"}
     assert {r["eval_seed"] for r in results.records} == {load_card(SMALL).eval_seeds[0]}
     table = results.training["accuracy_table"]

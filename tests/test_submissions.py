@@ -387,3 +387,22 @@ def test_every_published_row_validates_and_replays(path):
     report = verify_results(results, only=only)
     assert report.ok, report.summary()
     assert is_verified(path), f"{path.name}: its stamp in leaderboards/verified/ is missing or stale"
+
+
+def test_a_tier_that_evaluates_fewer_eval_seeds_is_held_to_its_own_plan(tmp_path):
+    """StationAssist's smoke evaluates its first eval seed only: a file cut to that seed validates as
+    smoke and is refused, in one line naming the missing seed, as the full budget it was trained at."""
+    published = (
+        Path(__file__).resolve().parents[1] / "leaderboards/submissions/cnn_d1_station_assist_small_full.json"
+    )
+    data = json.loads(published.read_text())
+    first, second = load_card("HRC/StationAssistSmall-v0").eval_seeds[:2]
+    data["records"] = [r for r in data["records"] if r["eval_seed"] == first]
+    path = tmp_path / "cut.json"
+    atomic_write_json(path, data)
+    with pytest.raises(ResultsError, match=f"has no episodes on eval_seed {second} with human") as refused:
+        validate(path)
+    assert "\n" not in str(refused.value)
+    data["meta"]["budget"] = "smoke"
+    atomic_write_json(path, data)
+    assert len(validate(path).records) == len(data["records"]) == 15  # 5 train seeds x 3 test assemblers

@@ -59,13 +59,14 @@ def check_protocol(results: Results, card: TaskCard) -> None:
             f"{card.revision}; re-evaluate under the current protocol or move the file out of submissions"
         )
     humans = card.evaluation_humans()
-    wanted = {(e, h) for e in card.eval_seeds for h in humans}
+    seeds = card.evaluated_at(results.meta.get("budget", "")).eval_seeds  # a tier may evaluate fewer
+    wanted = {(e, h) for e in seeds for h in humans}
     covered: dict[tuple[str, Any], set[tuple[int, str]]] = {}
     for i, r in enumerate(results.records):
         if (r["eval_seed"], r["human"]) not in wanted:
             raise ResultsError(
                 f"{name}: records[{i}] is of eval_seed {r['eval_seed']} and human {r['human']!r}; "
-                f"the protocol evaluates on eval_seeds {list(card.eval_seeds)} and {'evaluation' if card.eval_humans else 'test'} humans "
+                f"the protocol evaluates on eval_seeds {list(seeds)} and {'evaluation' if card.eval_humans else 'test'} humans "
                 f"{list(humans)}"
             )
         covered.setdefault((r["policy"], r["train_seed"]), set()).add((r["eval_seed"], r["human"]))
