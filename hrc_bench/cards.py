@@ -389,13 +389,15 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
             f"{where_p}: eval_seeds must be disjoint from train_seeds; both have "
             f"{sorted(set(card.train_seeds) & set(card.eval_seeds))}"
         )
-    for tier in card.budgets.values():
+    for limits in card.budgets.values():
         for key in ("eval_seeds", "episodes_per_condition"):
-            if key in tier.values and tier[key] < 1:
-                raise CardError(f"{path} [protocol.budgets.{tier.name}]: {key} must be at least 1, got {tier[key]}")
-        if "eval_seeds" in tier.values and tier["eval_seeds"] > len(card.eval_seeds):
+            if key in limits.values and limits[key] < 1:
+                raise CardError(
+                    f"{path} [protocol.budgets.{limits.name}]: {key} must be at least 1, got {limits[key]}"
+                )
+        if "eval_seeds" in limits.values and limits["eval_seeds"] > len(card.eval_seeds):
             raise CardError(
-                f"{path} [protocol.budgets.{tier.name}]: eval_seeds = {tier['eval_seeds']} is more than the "
+                f"{path} [protocol.budgets.{limits.name}]: eval_seeds = {limits['eval_seeds']} is more than the "
                 f"protocol's {len(card.eval_seeds)} eval seeds"
             )
     if set(card.train_humans) & set(card.test_humans):
