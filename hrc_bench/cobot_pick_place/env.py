@@ -24,10 +24,9 @@ from hrc_bench.envs.common import (
     check_reset_options,
     episode_human_rng,
     episode_over,
-    offscreen_renderer,
     short_repr,
 )
-from hrc_bench.envs.fetch import FINGER_OPEN, GRIP_OFFSET, HALF, fetch_model_path
+from hrc_bench.envs.fetch import FINGER_OPEN, GRIP_OFFSET, HALF, ORIGIN, FetchView, fetch_model_path
 
 PHASES = ("pick", "place", "pick_and_place")
 PHASE_STEPS = {"pick": 40, "place": 40, "pick_and_place": 80}
@@ -39,7 +38,6 @@ ACTION_TIME = 0.1
 """Seconds one action is held: 10 Hz control."""
 SUBSTEPS = round(ACTION_TIME / TIMESTEP)
 
-ORIGIN = (1.32, 0.75, 0.4)
 """World position of the workspace frame's origin: on the table top, below the gripper's home."""
 HOME = (0.0, 0.0, 0.15)
 """The grip point's start position in the pick phase (workspace frame, m)."""
@@ -178,7 +176,7 @@ def _fold(angle: float) -> float:
     return (angle + _PI / 4) % (_PI / 2) - _PI / 4
 
 
-class CobotPickPlaceEnv(gym.Env):
+class CobotPickPlaceEnv(FetchView, gym.Env):
     """A cobot picks a block in one range and places it in another; a person pauses it by gestures.
 
     ## Description
@@ -321,6 +319,7 @@ class CobotPickPlaceEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
+    VIEW = (0.05, 1.3, -35.0)  # the rendered view (FetchView): look-at height, distance, elevation
 
     def __init__(
         self,
@@ -775,23 +774,3 @@ class CobotPickPlaceEnv(gym.Env):
     def episode_phase(self) -> str:
         """The phase of the current episode (the kwarg, or the reset option)."""
         return self._episode_phase
-
-    # -- rendering ----------------------------------------------------------------------------------
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gym.logger.warn("render() called without render_mode; make the env with render_mode='rgb_array'")
-            return None
-        if self._renderer is None:
-            size = self.render_size
-            self._renderer = offscreen_renderer(self._m, size, size)
-            cam = mujoco.MjvCamera()
-            cam.lookat[:] = (ORIGIN[0], ORIGIN[1], ORIGIN[2] + 0.05)
-            cam.distance, cam.azimuth, cam.elevation = 1.3, 180.0, -35.0
-            self._camera = cam
-        self._renderer.update_scene(self._d, camera=self._camera)
-        return self._renderer.render()
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-        self._renderer = None

@@ -24,10 +24,9 @@ from hrc_bench.envs.common import (
     check_reset_options,
     episode_human_rng,
     episode_over,
-    offscreen_renderer,
     short_repr,
 )
-from hrc_bench.envs.fetch import FINGER_OPEN, GRIP_OFFSET, HALF, fetch_model_path
+from hrc_bench.envs.fetch import FINGER_OPEN, GRIP_OFFSET, HALF, ORIGIN, FetchView, fetch_model_path
 from hrc_bench.teleop_assist.fusion import ConsensusRule, KalmanFusion, PerformanceRule
 from hrc_bench.teleop_assist.human import WORKSPACE, TeleopPartner, TeleopPartnerProfile
 
@@ -48,7 +47,6 @@ MAX_TIME_LIMIT = 3600.0
 THRESHOLD = 0.05
 """Success distance (m): the gripper from the ball's centre (reach), the cube from the target."""
 
-ORIGIN = (1.32, 0.75, 0.4)
 """World position of the task frame's origin: on the table top at the workspace's centre."""
 START = (0.0, 0.0, 0.20)
 """The grip point's start: 20 cm above the table, over the workspace's centre (task frame, m)."""
@@ -129,7 +127,7 @@ def _partners(human: Any, control: str) -> tuple[TeleopPartnerProfile, ...]:
     return tuple(get_teleop_profile(n) for n in names)
 
 
-class TeleopAssistEnv(gym.Env):
+class TeleopAssistEnv(FetchView, gym.Env):
     """A robot arm teleoperated in shared control: an operator's and an agent's commands fused by a Kalman filter.
 
     ## Description
@@ -259,6 +257,7 @@ class TeleopAssistEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
+    VIEW = (0.08, 1.1, -30.0)  # the rendered view (FetchView): look-at height, distance, elevation
 
     def __init__(
         self,
@@ -585,23 +584,3 @@ class TeleopAssistEnv(gym.Env):
     def agent_weight(self) -> float:
         """The agent's share of the fused command in the last step."""
         return self._weight
-
-    # -- rendering ----------------------------------------------------------------------------------
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gym.logger.warn("render() called without render_mode; make the env with render_mode='rgb_array'")
-            return None
-        if self._renderer is None:
-            size = self.render_size
-            self._renderer = offscreen_renderer(self._m, size, size)
-            cam = mujoco.MjvCamera()
-            cam.lookat[:] = (ORIGIN[0], ORIGIN[1], ORIGIN[2] + 0.08)
-            cam.distance, cam.azimuth, cam.elevation = 1.1, 180.0, -30.0
-            self._camera = cam
-        self._renderer.update_scene(self._d, camera=self._camera)
-        return self._renderer.render()
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-        self._renderer = None
