@@ -534,8 +534,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--algo",
         required=True,
-        choices=["dqfd", "dqn", "td3", "td3_help"],
-        help="td3: WarehouseCollect's Setup I; td3_help: its Setup II-a and II-b (after td3)",
+        help="the task's reference method, as its driver names it: dqfd or dqn (LetterAssembly), td3 (WarehouseCollect's "
+        "Setup I) or td3_help (its Setup II-a and II-b, after td3), cnn (StationAssist), cql_sac, sac or bc "
+        "(CobotPickPlace), tqc_her or tqc_her_plain (TeleopAssist)",
     )
     p.add_argument("--task", required=True)
     p.add_argument("--seeds", default=None, help="train seeds (default: 0-4; td3: the budget's runs)")

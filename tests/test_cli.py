@@ -132,7 +132,15 @@ def test_evaluate_importable_callable(tmp_path, capsys, monkeypatch):
         ),
         (
             ["train", "--algo", "dqfd", "--task", "HRC/CobotPickPlace-v0"],
-            "HRC/CobotPickPlace-v0 has no `hrc-bench train` driver",
+            "HRC/CobotPickPlace-v0 trains cql_sac, sac, bc (baselines/cql_sac.py); got --algo dqfd",
+        ),
+        (
+            ["train", "--algo", "cnn", "--task", "HRC/StationAssistSmall-v0", "--human", "slow"],
+            "trains on its recorded demonstrations; --human is not an option here",
+        ),
+        (
+            ["train", "--algo", "sac", "--task", "HRC/TeleopAssist-v0"],
+            "HRC/TeleopAssist-v0 trains tqc_her, tqc_her_plain",
         ),
         (
             ["train", "--algo", "dqfd", "--task", "HRC/WarehouseCollect-v0", "--no-progress"],

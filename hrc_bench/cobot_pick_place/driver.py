@@ -416,3 +416,17 @@ def run(
         + f" over {len(records)} episodes; training {results['meta']['wall_time_s']:.0f} s"
     )
     return path
+
+
+def train_command(
+    algo: str, task: str, seeds: list[int] | None, budget: str, out: Path, human: str | None, progress: bool
+) -> list[Path]:
+    """``hrc-bench train``'s entry for the task (the card's ``[task] driver``): CQL-SAC, SAC offline
+    or behaviour cloning on the ``mixed`` datasets (baselines/cql_sac.py), on every seed (default 0-4).
+    The datasets' people are the card's; ``human`` is refused."""
+    if algo not in METHODS:
+        raise ValueError(f"{task} trains {', '.join(METHODS)} (baselines/cql_sac.py); got --algo {algo}")
+    if human is not None:
+        raise ValueError(f"{task} learns offline from its datasets' people; --human is not an option here")
+    path = run(algo, task, "mixed", seeds if seeds is not None else list(range(5)), budget, out, progress)
+    return [] if path is None else [path]

@@ -295,7 +295,7 @@ TRAINS = ("dqfd", "dqn")
 """The algorithms ``hrc-bench train`` runs on this task (the card's ``[task] driver``)."""
 
 
-def train(
+def train_command(
     algo: str, task: str, seeds: list[int] | None, budget: str, out: Path, human: str | None, progress: bool
 ) -> list[Path]:
     """``hrc-bench train``'s entry for the task: DQfD or DQN on every seed (default 0-4); the results files."""

@@ -414,3 +414,33 @@ def run_references(args: argparse.Namespace) -> list[Path]:
             f"{sum(r['safety_violations'] for r in records)} over {len(records)} episodes"
         )
     return paths
+
+
+def train_command(
+    algo: str, task: str, seeds: list[int] | None, budget: str, out: Path, human: str | None, progress: bool
+) -> list[Path]:
+    """``hrc-bench train``'s entry for the task (the card's ``[task] driver``): the study's CNN on the
+    budget's training demonstrations (D1; at sitting the sitting recording), validated on D3, tested on
+    D4, then in closed loop (baselines/cnn.py, which also takes --train, --val, --test and --threads)."""
+    import argparse
+
+    if algo != "cnn":
+        raise ValueError(f"{task} trains cnn (baselines/cnn.py); got --algo {algo}")
+    if human is not None:
+        raise ValueError(f"{task} trains on its recorded demonstrations; --human is not an option here")
+    args = argparse.Namespace(
+        task=task,
+        train=None,
+        val="D3",
+        test="D4",
+        seeds=None if seeds is None else ",".join(map(str, seeds)),
+        reference=None,
+        threads=None,
+        budget=budget,
+        out=str(out),
+        publish=False,
+        train_only=False,
+        no_progress=not progress,
+    )
+    path = run_cnn(args)
+    return [] if path is None else [path]

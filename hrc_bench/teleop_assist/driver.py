@@ -759,3 +759,19 @@ def train_and_evaluate(
             f"{_rate(records, 'mean_agent_weight'):.2f} ({len(records)} episodes)"
         )
     return paths
+
+
+def train_command(
+    algo: str, task: str, seeds: list[int] | None, budget: str, out: Path, human: str | None, progress: bool
+) -> list[Path]:
+    """``hrc-bench train``'s entry for the task (the card's ``[task] driver``): TQC + HER (or plain TQC
+    + HER) alone on the task's mode, every seed (default 0-4), evaluated in every control mode
+    (baselines/tqc_her.py). The operators are the card's; ``human`` is refused."""
+    if algo not in ALGOS:
+        raise ValueError(f"{task} trains {', '.join(ALGOS)} (baselines/tqc_her.py); got --algo {algo}")
+    if human is not None:
+        raise ValueError(
+            f"{task} trains its agent alone and evaluates it with the card's operators; --human is not an option here"
+        )
+    seeds = seeds if seeds is not None else list(range(5))
+    return train_and_evaluate(task, None, seeds, budget, out, progress, algo=algo)

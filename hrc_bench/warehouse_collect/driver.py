@@ -591,7 +591,7 @@ TRAINS = ("td3", "td3_help")
 """The algorithms ``hrc-bench train`` runs on this task (the card's ``[task] driver``)."""
 
 
-def train(
+def train_command(
     algo: str, task: str, seeds: list[int] | None, budget: str, out: Path, human: str | None, progress: bool
 ) -> list[Path]:
     """``hrc-bench train``'s entry for the task: td3 is Setup I (baselines/td3.py); td3_help is Setup
