@@ -110,6 +110,9 @@ class TaskCard:
     datasets: str | None = None
     """``[task] datasets``: the ``"module:callable"`` behind ``hrc-bench datasets build|verify``, called
     as ``(action, task_id, tier, overwrite, budget)``; ``None``: the task ships no datasets."""
+    model_policy: str | None = None
+    """``[task] model_policy``: the ``"module:callable"`` that loads a task's own saved network (a
+    ``.pt`` file) as a policy for ``hrc-bench evaluate --policy``; ``None``: SB3 ``.zip`` models only."""
     training_column: str | None = None
     """``[task] training_column``: the ``"module:name"`` of the task's
     :class:`~hrc_bench.leaderboard.tables.TrainingColumn` (the leaderboard's training-time column);
@@ -366,6 +369,9 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         else None,
         training_column=_callable_name(_get(task, "training_column", str, where), f"{where} training_column")
         if "training_column" in task
+        else None,
+        model_policy=_callable_name(_get(task, "model_policy", str, where), f"{where} model_policy")
+        if "model_policy" in task
         else None,
         condition=protocol.get("condition", "product"),
         conditions=tuple(_get(protocol, "conditions", list, where_p)) if "conditions" in protocol else None,

@@ -81,10 +81,19 @@ def load_policy(spec: str, env: Any, algo: str | None) -> Any:
 
     if spec.startswith("builtin:"):
         return builtin_policy(spec.split(":", 1)[1], env)
-    if spec.endswith(".pt"):  # a StationAssist CNN (baselines/cnn.py)
-        from hrc_bench.station_assist.cnn import CNNPolicy, load_model
+    if spec.endswith(".pt"):  # a task's own network: its card's [task] model_policy loads it
+        from hrc_bench.cards import load_card
+        from hrc_bench.registration import load_callable
 
-        return CNNPolicy(load_model(spec))
+        card = load_card(env.spec.id)
+        if not card.model_policy:
+            raise UsageError(
+                f"--policy {spec}: {card.id} has no .pt model format (its card names no model_policy); "
+                "give a stable-baselines3 .zip, builtin:NAME or module:callable"
+            )
+        if not Path(spec).is_file():
+            raise UsageError(f"--policy {spec}: no such model file")
+        return load_callable(card.model_policy)(spec)
     if spec.endswith(".zip"):
         if not Path(spec).is_file():
             raise UsageError(f"--policy {spec}: no such model file")

@@ -123,6 +123,8 @@ def test_evaluate_importable_callable(tmp_path, capsys, monkeypatch):
         ),
         (["evaluate", "--task", TASK, "--policy", "builtin:smart"], "unknown built-in policy 'smart'"),
         (["evaluate", "--task", TASK, "--policy", "nothing.zip"], "no such model file"),
+        (["evaluate", "--task", TASK, "--policy", "model.pt"], "has no .pt model format"),
+        (["evaluate", "--task", "HRC/StationAssistSmall-v0", "--policy", "nothing.pt"], "no such model file"),
         (["evaluate", "--task", TASK, "--policy", "no_such_module:f"], "cannot import it"),
         (["evaluate", "--task", TASK, "--policy", "???"], "--policy must be"),
         (["train", "--algo", "dqfd", "--task", TASK, "--seeds", "x"], "--seeds must look like"),
@@ -195,3 +197,16 @@ def test_dtw_score_of_an_operator_against_the_guidance(capsys):
     assert code == 2 and "no teleop partner" in err and err.count("\n") == 1
     code, _, err = run(capsys, "dtw-score", "--human", "sleepy", "--seed", "0")
     assert code == 2 and "unknown human profile 'sleepy'" in err and err.count("\n") == 1
+
+
+def test_a_pt_policy_is_loaded_by_the_tasks_registered_loader(tmp_path):
+    """StationAssist's card names the loader of its saved CNNs (``[task] model_policy``)."""
+    import gymnasium as gym
+
+    from hrc_bench.cli import load_policy
+    from hrc_bench.station_assist.cnn import CNNPolicy, StationCNN, save_model
+
+    save_model(StationCNN(48, 128, 5), tmp_path / "model.pt")
+    env = gym.make("HRC/StationAssistSmall-v0")
+    policy = load_policy(str(tmp_path / "model.pt"), env, None)
+    assert isinstance(policy, CNNPolicy) and env.action_space.contains(policy(env.reset(seed=0)[0]))

@@ -172,7 +172,15 @@ def test_each_task_package_holds_its_env_human_profiles_expert_and_what_its_card
         )
         named = [
             data["task"][k]
-            for k in ("entry_point", "vector_entry_point", "expert", "datasets", "driver")
+            for k in (
+                "entry_point",
+                "vector_entry_point",
+                "expert",
+                "datasets",
+                "driver",
+                "training_column",
+                "model_policy",
+            )
             if k in data["task"]
         ]
         named.append(data["humans"]["profiles"])

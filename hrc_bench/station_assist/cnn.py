@@ -262,3 +262,9 @@ class CNNPolicy:
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
         """The most probable behaviour for each image of a batch (``(n, H, W, 3)`` uint8)."""
         return self.model(_tensor(observations)).argmax(1).numpy().astype(np.int64)
+
+
+def model_policy(path: str | Path) -> CNNPolicy:
+    """The policy of a saved CNN (``model.pt``): what ``hrc-bench evaluate --policy model.pt`` runs
+    (the card's ``[task] model_policy``)."""
+    return CNNPolicy(load_model(path))
