@@ -5,8 +5,6 @@ results file. The run folders and results files are ``baselines/cql_sac.py``'s d
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import shutil
 import sys
@@ -87,19 +85,6 @@ def selection_key(point: dict[str, float]) -> tuple[float, float]:
     return round(point["eval_success"] + point.get("chain_success", 0.0), 9), point["eval_return"]
 
 
-def write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
-    from hrc_bench.io import atomic_write_text
-
-    keys: list[str] = []
-    for row in rows:
-        keys += [k for k in row if k not in keys]
-    out = io.StringIO()
-    writer = csv.DictWriter(out, fieldnames=keys, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(path, out.getvalue())
-
-
 def train_phase(
     algo: str,
     task: str,
@@ -136,7 +121,7 @@ def train_phase(
     from hrc_bench.cards import load_card
     from hrc_bench.cobot_pick_place import datasets as cobot_datasets
     from hrc_bench.evaluation.protocol import sb3_policy
-    from hrc_bench.io import atomic_write_json
+    from hrc_bench.io import atomic_write_csv, atomic_write_json
 
     torch.set_num_threads(1)  # small networks: one thread is fastest, and the budget is set for one core
     env = gym.make(task, phase=phase)
@@ -247,7 +232,7 @@ def train_phase(
             (ckpt / f"best.tmp{suffix}").replace(ckpt / f"best{suffix}")
             state["best"] = {"epoch": len(state["curve"]), "gradient_steps": done + chunk, **point}
         atomic_write_json(ckpt / "progress.json", state)  # last: a checkpoint that has it is complete
-        write_curve(folder / "curve.csv", state["curve"])
+        atomic_write_csv(folder / "curve.csv", state["curve"])
         bar.set_postfix(success=f"{point['eval_success']:.2f}", ret=f"{point['eval_return']:.2f}")
         bar.update(chunk)
     bar.close()

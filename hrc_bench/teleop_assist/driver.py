@@ -44,9 +44,7 @@ the file, this attempt's training and each seed's resume points (:mod:`hrc_bench
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import shutil
 import sys
 import time
@@ -69,7 +67,7 @@ from hrc_bench.evaluation.protocol import (
     sb3_policy,
 )
 from hrc_bench.evaluation.seeding import DEMO_SALT, derived_seed, resumed_seed
-from hrc_bench.io import atomic_write_json, atomic_write_text
+from hrc_bench.io import atomic_write_csv, atomic_write_json
 from hrc_bench.teleop_assist.dtw import training_score
 from hrc_bench.training import run_log
 from hrc_bench.training.checkpoints import save_checkpoint
@@ -317,17 +315,6 @@ def _callbacks(bar: Any, extra: Any) -> Any:
     return CallbackList([Progress(), *([] if extra is None else [extra])])
 
 
-def _write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
-    keys: list[str] = []
-    for row in rows:
-        keys += [k for k in row if k not in keys]
-    out = io.StringIO()
-    writer = csv.DictWriter(out, fieldnames=keys, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(path, out.getvalue())
-
-
 def train(
     card: TaskCard,
     env_id: str,
@@ -416,7 +403,7 @@ def train(
         row = {"steps": state["steps"], "wall_time_s": round(state["wall_time_s"], 3)}
         state["curve"].append({**row, **{k: round(v, 6) for k, v in sorted(capture.values.items())}})
         save_checkpoint(model, ckpt, state)
-        _write_curve(run_dir / "curve.csv", state["curve"])
+        atomic_write_csv(run_dir / "curve.csv", state["curve"])
         bar.set_postfix(success=f"{capture.values.get('rollout/success_rate', 0.0):.2f}")
     bar.close()
     env.close()
