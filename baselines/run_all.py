@@ -94,9 +94,11 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
 
     if budget == "smoke":
         letter_seeds, seeds = "0-2", "0"
-        # measured by `make smoke` on 2 idle cores, two jobs side by side (2026-12-21)
-        cost = {"dqfd": 100, "dqn": 60, "td3": 65, "td3_help": 60, "cnn": 120, "cql": 60, "tqc": 20}
-        cost["tqc_pick"] = 95  # measured alone on one core (2026-12-22)
+        # each job's seconds in a run of the smoke plan on 2 idle cores, two jobs side by side
+        # (2026-12-22, 36303db; the CNN then at 12 epochs, 183 s); a baseline's cost is its seeds'
+        # and its merge's together
+        cost = {"dqfd": 145, "dqn": 85, "td3": 150, "td3_help": 135, "cnn": 130, "cql": 75, "tqc": 40}
+        cost["tqc_pick"] = 85
     else:
         letter_seeds, seeds = "0-4", "0-4"
         cost = {"dqfd": 3000, "dqn": 2000, "td3": 30000, "td3_help": 8000, "cnn": 4000, "cql": 8000}
@@ -104,7 +106,7 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
         cost["tqc_pick"] = 5 * 5400  # 25,000 DemoTQC steps at ~5.4 steps/s, and evaluation, per seed
     b = ("--budget", budget)
     jobs = [
-        Job("letter-data", (cli, "datasets", "build", "--task", LETTER), cost=20),
+        Job("letter-data", (cli, "datasets", "build", "--task", LETTER), cost=5),
         Job(
             "dqfd-letter",
             script("dqfd", "--task", LETTER, "--seeds", letter_seeds, *b),
@@ -126,11 +128,11 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
             cost["td3_help"],
         ),
         Job("anchors-warehouse", script("anchors", "--task", WAREHOUSE), cost=10),
-        Job("station-data", (cli, "datasets", "build", "--task", STATION_SMALL), cost=20),
+        Job("station-data", (cli, "datasets", "build", "--task", STATION_SMALL), cost=60),
         Job(
             "references-station",
             script("cnn", "--task", STATION_SMALL, "--reference", "hold", "random", "oracle"),
-            cost=65,
+            cost=135,
         ),
     ]
     split = ("--val", "D3", "--test", "D4", *b)
@@ -156,7 +158,9 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
             )
     # smoke trains on the mixed tier only, so builds only that one (both sub-tasks)
     tiers = ("--tier", "mixed") if budget == "smoke" else ()
-    jobs.append(Job("cobot-data", (cli, "datasets", "build", "--task", COBOT, *tiers), cost=115))
+    jobs.append(
+        Job("cobot-data", (cli, "datasets", "build", "--task", COBOT, *tiers), cost=45 if tiers else 115)
+    )
     algos = ["cql_sac"] if budget == "smoke" else ["cql_sac", "sac", "bc"]
     for algo in algos:
         jobs.append(
@@ -185,7 +189,7 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
         )
     )
     # Every task's table holds its reference policies (random and scripted), smoke included.
-    jobs.append(Job("anchors-cobot", script("anchors", "--task", COBOT), cost=60))
+    jobs.append(Job("anchors-cobot", script("anchors", "--task", COBOT), cost=55))
     if budget == "full":
         jobs += [
             Job("plot-letter", (py, "baselines/plot_letter_assembly.py", "--runs", out, "--out", "docs/letter_assembly_training.png"), ("dqfd-letter", "dqn-letter"), 5),

@@ -11,7 +11,6 @@ import os
 import sys
 import threading
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -226,8 +225,8 @@ def test_a_lost_worker_nodes_job_is_retried_on_the_other_and_the_plan_completes(
 
 @pytest.mark.expensive
 def test_a_smoke_plan_spreads_a_baselines_seeds_over_both_worker_nodes(tmp_path, cluster):
-    """LetterAssembly's datasets, DQN's seeds (the cheapest baseline with several) and their merge,
-    as ``make smoke`` splits them: two of its three seeds, one for each worker node's single CPU."""
+    """LetterAssembly's datasets, DQfD's three seeds and their merge, as ``make smoke`` splits them:
+    two seeds start at once, one on each worker node's single CPU, the third on the first freed."""
     sys.path.insert(0, str(ROOT / "baselines"))
     try:
         import run_all  # baselines/run_all.py
@@ -235,26 +234,32 @@ def test_a_smoke_plan_spreads_a_baselines_seeds_over_both_worker_nodes(tmp_path,
         sys.path.pop(0)
     c, workers, _ = cluster
     out = tmp_path / "runs"
-    whole = run_all.select(run_all.whole_plan("smoke", str(out), publish=False), ["dqn-letter"])
-    dqn = next(j for j in whole if j.name == "dqn-letter")
-    seeds = dqn.argv.index("--seeds") + 1
-    assert dqn.argv[seeds] == "0-2"  # make smoke's
-    two = replace(dqn, argv=(*dqn.argv[:seeds], "0-1", *dqn.argv[seeds + 1 :]))
-    jobs = run_all.split_seeds([two if j is dqn else j for j in whole], str(out), "smoke")
-    assert [j.name for j in jobs] == ["letter-data", "dqn-letter-s0", "dqn-letter-s1", "dqn-letter"]
+    whole = run_all.select(run_all.whole_plan("smoke", str(out), publish=False), ["dqfd-letter"])
+    jobs = run_all.split_seeds(whole, str(out), "smoke")
+    assert [j.name for j in jobs] == [
+        "letter-data",
+        "dqfd-letter-s0",
+        "dqfd-letter-s1",
+        "dqfd-letter-s2",
+        "dqfd-letter",
+    ]
     env = {"MINARI_DATASETS_PATH": os.environ["MINARI_DATASETS_PATH"], "OMP_NUM_THREADS": "1"}
     results = run_plan(
         jobs, log_dir=out / "logs", address=c.address, env=env, progress=False, echo=lambda s: None
     )
     assert all(r.status == "ok" for r in results.values()), summary_table(results)
-    folder = out / "dqn" / "letter_assembly" / "smoke"
-    ran_on = {
-        json.loads((folder / f"seed{k}" / "config.json").read_text())["node"]["ray_node_id"] for k in range(2)
-    }
-    assert ran_on == {n.node_id for n in workers}  # both worker nodes trained seeds (the head has no CPU)
-    merged = json.loads((out / "submissions" / "dqn_letter_assembly_smoke.json").read_text())
-    assert sorted({r["train_seed"] for r in merged["records"]}) == [0, 1]
-    assert "reusing its results" in (out / "logs" / "dqn-letter.log").read_text()  # the merge trained nothing
+    folder = out / "dqfd" / "letter_assembly" / "smoke"
+    ran_on = [
+        json.loads((folder / f"seed{k}" / "config.json").read_text())["node"]["ray_node_id"] for k in range(3)
+    ]
+    assert set(ran_on) == {
+        n.node_id for n in workers
+    }  # both worker nodes trained seeds (the head has no CPU)
+    merged = json.loads((out / "submissions" / "dqfd_letter_assembly_smoke.json").read_text())
+    assert sorted({r["train_seed"] for r in merged["records"]}) == [0, 1, 2]
+    assert (
+        "reusing its results" in (out / "logs" / "dqfd-letter.log").read_text()
+    )  # the merge trained nothing
 
 
 def test_evaluate_on_ray_writes_the_records_of_a_run_in_one_process(tmp_path, local_ray):
