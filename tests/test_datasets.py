@@ -40,6 +40,26 @@ def test_build_is_deterministic_and_verifiable(tmp_path, monkeypatch):
     assert all(np.array_equal(first[k], second[k]) for k in first)
 
 
+def test_a_stored_dataset_unlike_a_fresh_build_is_refused_in_one_line(monkeypatch):
+    """verify compares the stored episodes with what a build records now: a changed action or a
+    missing episode names the episode or the counts, and the command that rebuilds it."""
+    import copy
+
+    datasets.build(TASK, "non-expert")
+    fresh = datasets._episode_buffers(TASK, "non-expert")
+    changed = copy.deepcopy(fresh)
+    changed[1].actions[2] = (changed[1].actions[2] + 1) % 15
+    rebuild = f"rebuild it with `hrc-bench datasets build --task {TASK} --tier non-expert --overwrite`"
+    monkeypatch.setattr(datasets, "_episode_buffers", lambda task, tier: changed)
+    with pytest.raises(ValueError, match="^dataset .* episode 1 differs from a fresh build; ") as refused:
+        datasets.verify(TASK, "non-expert")
+    assert str(refused.value).endswith(rebuild) and "\n" not in str(refused.value)
+    monkeypatch.setattr(datasets, "_episode_buffers", lambda task, tier: fresh[:2])
+    with pytest.raises(ValueError, match="has 3 episodes, a fresh build 2; ") as refused:
+        datasets.verify(TASK, "non-expert")
+    assert str(refused.value).endswith(rebuild)
+
+
 def test_missing_dataset_names_the_build_command():
     with pytest.raises(
         datasets.DatasetMissingError,

@@ -49,7 +49,13 @@ from hrc_bench.cards import BUDGET_TIERS, SITTING, TaskCard, load_card, slug
 from hrc_bench.cobot_pick_place.expert import ScriptedPickPlace
 from hrc_bench.evaluation.protocol import run_episode
 from hrc_bench.evaluation.seeding import NOISE_STREAM
-from hrc_bench.training.datasets import DatasetMissingError, create_from_buffers, datasets_root, staged_build
+from hrc_bench.training.datasets import (
+    DatasetMissingError,
+    check_same_episodes,
+    create_from_buffers,
+    datasets_root,
+    staged_build,
+)
 
 FORMAT = "hrc-bench/cobot-offline/1"
 PHASES = ("pick", "place")
@@ -436,18 +442,7 @@ def verify(task_id: str, tier: str, phase: str, budget: str = "full") -> int:
         )
     fresh, _ = _record(task_id, tier, phase, episodes)
     stored = list(dataset.iterate_episodes())
-    for ep, buf in zip(stored, fresh, strict=True):
-        same = (
-            np.array_equal(ep.observations, buf.observations)
-            and np.array_equal(ep.actions, buf.actions)
-            and np.array_equal(ep.rewards, np.asarray(buf.rewards))
-        )
-        if not same:
-            raise ValueError(
-                f"dataset {did} episode {ep.id} differs from a fresh build; "
-                f"rebuild it with `{build_command(task_id, tier, budget)} --overwrite`"
-            )
-    return len(stored)
+    return check_same_episodes(did, stored, fresh, build_command(task_id, tier, budget))
 
 
 def cli(action: str, task_id: str, which: str, overwrite: bool, budget: str = "full") -> None:

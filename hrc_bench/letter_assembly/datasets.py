@@ -25,7 +25,13 @@ import numpy as np
 from hrc_bench.cards import load_card, slug
 from hrc_bench.evaluation.protocol import run_episode
 from hrc_bench.letter_assembly.expert import ExpertPolicy, NoisyDemonstrator
-from hrc_bench.training.datasets import DatasetMissingError, create_from_buffers, datasets_root, staged_build
+from hrc_bench.training.datasets import (
+    DatasetMissingError,
+    check_same_episodes,
+    create_from_buffers,
+    datasets_root,
+    staged_build,
+)
 
 DEMO_SEED = 20240  # demonstrations use their own seeds, disjoint from train and eval seeds
 
@@ -141,25 +147,9 @@ def demonstrations(task_id: str, tier: str = "expert", limit: int | None = None)
 
 def verify(task_id: str, tier: str = "expert") -> int:
     """Check a stored dataset equals a fresh deterministic build; return the number of episodes."""
-    dataset = load(task_id, tier)
-    fresh = _episode_buffers(task_id, tier)
-    stored = list(dataset.iterate_episodes())
-    if len(stored) != len(fresh):
-        raise ValueError(
-            f"dataset {dataset_id(task_id, tier)} has {len(stored)} episodes, a fresh build {len(fresh)}"
-        )
-    for ep, buf in zip(stored, fresh, strict=True):
-        same = (
-            np.array_equal(ep.observations, buf.observations)
-            and np.array_equal(ep.actions, buf.actions)
-            and np.array_equal(ep.rewards, np.asarray(buf.rewards))
-        )
-        if not same:
-            raise ValueError(
-                f"dataset {dataset_id(task_id, tier)} episode {ep.id} differs from a fresh build; "
-                f"rebuild it with `hrc-bench datasets build --task {task_id} --overwrite`"
-            )
-    return len(stored)
+    stored = list(load(task_id, tier).iterate_episodes())
+    rebuild = f"hrc-bench datasets build --task {task_id} --tier {tier}"
+    return check_same_episodes(dataset_id(task_id, tier), stored, _episode_buffers(task_id, tier), rebuild)
 
 
 def cli(action: str, task_id: str, which: str, overwrite: bool, budget: str = "full") -> None:

@@ -1,5 +1,6 @@
 """What every task's Minari datasets share: where they live, a build staged so a crash leaves none
-half written, and the error that names the build command of a dataset not built yet."""
+half written, the check that a stored dataset is what a fresh build records, and the error that
+names the build command of a dataset not built yet."""
 
 from __future__ import annotations
 
@@ -8,9 +9,11 @@ import os
 import shutil
 import tempfile
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 
 class DatasetMissingError(FileNotFoundError):
@@ -57,3 +60,25 @@ def create_from_buffers(**kwargs: Any) -> Any:
         # the datasets are made by the project, not a person: there is no author email to give
         warnings.filterwarnings("ignore", message=r"`author_email` is set to None", category=UserWarning)
         return minari.create_dataset_from_buffers(**kwargs)
+
+
+def check_same_episodes(did: str, stored: Sequence[Any], fresh: Sequence[Any], rebuild: str) -> int:
+    """Raise in one line, naming ``rebuild`` (the build command), unless the ``stored`` episodes
+    (a Minari dataset's) have the observations, actions and rewards of the ``fresh`` ones (the
+    episode buffers a new deterministic build records); return their number."""
+    if len(stored) != len(fresh):
+        raise ValueError(
+            f"dataset {did} has {len(stored)} episodes, a fresh build {len(fresh)}; "
+            f"rebuild it with `{rebuild} --overwrite`"
+        )
+    for ep, buf in zip(stored, fresh, strict=True):
+        same = (
+            np.array_equal(ep.observations, buf.observations)
+            and np.array_equal(ep.actions, buf.actions)
+            and np.array_equal(ep.rewards, np.asarray(buf.rewards))
+        )
+        if not same:
+            raise ValueError(
+                f"dataset {did} episode {ep.id} differs from a fresh build; rebuild it with `{rebuild} --overwrite`"
+            )
+    return len(stored)
