@@ -51,7 +51,7 @@ def test_a_stored_dataset_unlike_a_fresh_build_is_refused_in_one_line(monkeypatc
     changed[1].actions[2] = (changed[1].actions[2] + 1) % 15
     rebuild = f"rebuild it with `hrc-bench datasets build --task {TASK} --tier non-expert --overwrite`"
     monkeypatch.setattr(datasets, "_episode_buffers", lambda task, tier: changed)
-    with pytest.raises(ValueError, match="^dataset .* episode 1 differs from a fresh build; ") as refused:
+    with pytest.raises(ValueError, match=r"^dataset .* episode 1 differs from a fresh build; ") as refused:
         datasets.verify(TASK, "non-expert")
     assert str(refused.value).endswith(rebuild) and "\n" not in str(refused.value)
     monkeypatch.setattr(datasets, "_episode_buffers", lambda task, tier: fresh[:2])
