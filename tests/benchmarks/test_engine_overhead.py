@@ -12,8 +12,10 @@ replaced by a CPU-bound loop of its planned cost scaled down (10 job-seconds in 
 (about 8 s beside two trainings, ``ray.init``'s share) and stopping it; its per-job cost is under
 0.01 s. Against a plan this short the ratio is large, hence the loose ceiling: it guards against a
 per-job cost creeping in. ``HRC_BENCH_OVERHEAD_PLAN=smoke`` runs the real commands instead
-(``make smoke``'s jobs, once each way: about 11 minutes on 2 idle cores), the measurement the
-issue's 5% is about; the figures are in the issue's note.
+(``make smoke``'s jobs, twice each way: about 40 minutes on 2 idle cores), the measurement the
+issue's 5% is about; the figures are in the issue's note. Each way runs twice, in the order
+reference, engine, engine, reference: the machine's speed drifted by more than 5% within an hour
+(the same jobs took 512 s and 603 s), which one run each way cannot tell from the engine's cost.
 """
 
 from __future__ import annotations
@@ -89,11 +91,14 @@ def scaled(jobs: Sequence[Job]) -> list[Job]:
     ]
 
 
+ORDER = ("reference", "engine", "engine", "reference")  # ABBA: a drift in the machine's speed cancels
+
+
 def measure(kind: str) -> dict[str, float]:
-    walls: dict[str, float] = {}
+    walls = {"reference": 0.0, "engine": 0.0}
     with tempfile.TemporaryDirectory() as tmp:
-        for runner in ("reference", "engine"):
-            out = Path(tmp) / runner
+        for k, runner in enumerate(ORDER):
+            out = Path(tmp) / f"{k}-{runner}"
             jobs = smoke_plan(str(out / "runs"))
             if kind == "scaled":
                 jobs = scaled(jobs)
@@ -116,7 +121,7 @@ def measure(kind: str) -> dict[str, float]:
                 finally:
                     os.chdir(cwd)
                 status = {n: r.status for n, r in results.items()}
-            walls[runner] = time.perf_counter() - start
+            walls[runner] += time.perf_counter() - start
             failed = sorted(n for n, s in status.items() if s != "ok")
             assert not failed, f"{runner}: {failed} did not succeed (logs in {out / 'logs'})"
     return {
@@ -133,8 +138,8 @@ def test_the_engine_runs_the_smoke_plan_about_as_fast_as_the_runner_it_replaced(
     measured = benchmark.pedantic(measure, args=(kind,), rounds=1, iterations=1)
     benchmark.extra_info.update(measured, plan=kind)
     print(
-        f"\n{kind} smoke plan, {measured['jobs']:.0f} jobs on {WORKERS} CPUs: reference runner "
-        f"{measured['reference_s']:.1f} s, Ray engine {measured['engine_s']:.1f} s "
+        f"\n{kind} smoke plan, {measured['jobs']:.0f} jobs on {WORKERS} CPUs, each way twice ({', '.join(ORDER)}): "
+        f"reference runner {measured['reference_s']:.1f} s, Ray engine {measured['engine_s']:.1f} s "
         f"({100 * (measured['ratio'] - 1):+.1f}%)"
     )
     assert measured["ratio"] <= CEILING[kind]
