@@ -422,7 +422,6 @@ def train_command(
     """``hrc-bench train``'s entry for the task (the card's ``[task] driver``): the study's CNN on the
     budget's training demonstrations (D1; at sitting the sitting recording), validated on D3, tested on
     D4, then in closed loop (baselines/cnn.py, which also takes --train, --val, --test and --threads)."""
-    import argparse
 
     if algo != "cnn":
         raise ValueError(f"{task} trains cnn (baselines/cnn.py); got --algo {algo}")
