@@ -263,6 +263,10 @@ def connect(address: str | None, workers: int | None) -> tuple[str, str]:
         # Ray runs its workers at niceness 15; the plan's jobs are the work, not a background
         # chore: at 0 they share the machine as the runner's subprocesses always did.
         os.environ.setdefault("RAY_worker_niceness", "0")
+        # Its log monitor looks for new log files ten times a second, for a driver that reads
+        # none (log_to_driver off): once in 5 s cuts its idle cost from 0.7 to 0.24 CPU-s a minute.
+        os.environ.setdefault("RAY_LOG_MONITOR_MANY_FILES_THRESHOLD", "0")
+        os.environ.setdefault("LOG_NAME_UPDATE_INTERVAL_S", "5")
     import ray
 
     if ray.is_initialized():

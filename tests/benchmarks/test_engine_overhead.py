@@ -24,6 +24,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -37,12 +38,17 @@ SCALE_S = 10.0  # job-seconds of the scaled plan in all
 CEILING = {"scaled": 3.5, "smoke": 1.05}  # the engine's wall time over the reference's
 
 
-def reference_runner(jobs: Sequence[Job], log_dir: Path, env: dict[str, str]) -> dict[str, str]:
-    """The pre-Ray runner's scheduling; each job's status ("ok", "failed", "skipped")."""
+def reference_runner(
+    jobs: Sequence[Job], log_dir: Path, env: dict[str, str]
+) -> tuple[dict[str, str], dict[str, float]]:
+    """The pre-Ray runner's scheduling: each job's status ("ok", "failed", "skipped"), and the
+    seconds each job that ran took (to the 0.2 s poll that saw it end)."""
     priority = check_plan(jobs)
     log_dir.mkdir(parents=True, exist_ok=True)
     status: dict[str, str] = {}
     running: dict[str, subprocess.Popen[bytes]] = {}
+    began: dict[str, float] = {}
+    seconds: dict[str, float] = {}
     pending = list(jobs)
     while pending or running:
         for job in list(pending):
@@ -56,6 +62,7 @@ def reference_runner(jobs: Sequence[Job], log_dir: Path, env: dict[str, str]) ->
         while ready and len(running) < WORKERS:
             job = ready.pop(0)
             pending.remove(job)
+            began[job.name] = time.perf_counter()
             with (log_dir / f"{job.name}.log").open("wb") as out:
                 running[job.name] = subprocess.Popen(
                     list(job.argv), stdout=out, stderr=subprocess.STDOUT, env={**os.environ, **env}, cwd=ROOT
@@ -64,10 +71,11 @@ def reference_runner(jobs: Sequence[Job], log_dir: Path, env: dict[str, str]) ->
             code = proc.poll()
             if code is not None:
                 del running[name]
+                seconds[name] = time.perf_counter() - began[name]
                 status[name] = "ok" if code == 0 else "failed"
         if running:
             time.sleep(0.2)
-    return status
+    return status, seconds
 
 
 def smoke_plan(out: str) -> list[Job]:
@@ -91,11 +99,42 @@ def scaled(jobs: Sequence[Job]) -> list[Job]:
     ]
 
 
+class RayAccount(threading.Thread):
+    """CPU-seconds of Ray's own processes (its daemons and workers, not the jobs they start),
+    read from ``/proc`` every few seconds while the engine runs a plan (the last ones are missed)."""
+
+    def __init__(self, every_s: float = 2.0) -> None:
+        super().__init__(daemon=True)
+        self.every_s, self.stopped = every_s, threading.Event()
+        self.own: dict[int, float] = {}  # pid: its own CPU-s (its children, the jobs, excluded)
+        self.tick = os.sysconf("SC_CLK_TCK")
+
+    def sample(self) -> None:
+        for pid in (int(p) for p in os.listdir("/proc") if p.isdigit() and int(p) != os.getpid()):
+            try:
+                cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
+                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if b"site-packages/ray/" in cmd or cmd.startswith(b"ray::"):
+                self.own[pid] = (int(fields[11]) + int(fields[12])) / self.tick
+
+    def run(self) -> None:
+        while not self.stopped.wait(self.every_s):
+            self.sample()
+
+    def stop(self) -> None:
+        self.stopped.set()
+        self.join()
+
+
 ORDER = ("reference", "engine", "engine", "reference")  # ABBA: a drift in the machine's speed cancels
 
 
 def measure(kind: str) -> dict[str, float]:
     walls = {"reference": 0.0, "engine": 0.0}
+    cpu = {"ray": 0.0, "engine_driver": 0.0, "reference_driver": 0.0}
+    job_s = {"reference": 0.0, "engine": 0.0}  # the sum of the jobs' own wall times
     with tempfile.TemporaryDirectory() as tmp:
         for k, runner in enumerate(ORDER):
             out = Path(tmp) / f"{k}-{runner}"
@@ -103,10 +142,13 @@ def measure(kind: str) -> dict[str, float]:
             if kind == "scaled":
                 jobs = scaled(jobs)
             env = {"MINARI_DATASETS_PATH": str(out / "minari"), "OMP_NUM_THREADS": "1"}
-            start = time.perf_counter()
+            start, driver = time.perf_counter(), time.process_time()
             if runner == "reference":
-                status = reference_runner(jobs, out / "logs", env)
+                status, seconds = reference_runner(jobs, out / "logs", env)
+                job_s[runner] += sum(seconds.values())
             else:
+                account = RayAccount()
+                account.start()
                 cwd = os.getcwd()
                 os.chdir(ROOT)  # the jobs' relative paths, as the reference's cwd
                 try:
@@ -120,8 +162,12 @@ def measure(kind: str) -> dict[str, float]:
                     )
                 finally:
                     os.chdir(cwd)
+                    account.stop()
+                cpu["ray"] += sum(account.own.values())
                 status = {n: r.status for n, r in results.items()}
+                job_s[runner] += sum(r.seconds for r in results.values())
             walls[runner] += time.perf_counter() - start
+            cpu[f"{runner}_driver"] += time.process_time() - driver
             failed = sorted(n for n, s in status.items() if s != "ok")
             assert not failed, f"{runner}: {failed} did not succeed (logs in {out / 'logs'})"
     return {
@@ -129,6 +175,8 @@ def measure(kind: str) -> dict[str, float]:
         "reference_s": walls["reference"],
         "engine_s": walls["engine"],
         "ratio": walls["engine"] / walls["reference"],
+        **{f"{k}_cpu_s": v for k, v in cpu.items()},
+        **{f"{k}_jobs_s": v for k, v in job_s.items()},
     }
 
 
@@ -140,6 +188,9 @@ def test_the_engine_runs_the_smoke_plan_about_as_fast_as_the_runner_it_replaced(
     print(
         f"\n{kind} smoke plan, {measured['jobs']:.0f} jobs on {WORKERS} CPUs, each way twice ({', '.join(ORDER)}): "
         f"reference runner {measured['reference_s']:.1f} s, Ray engine {measured['engine_s']:.1f} s "
-        f"({100 * (measured['ratio'] - 1):+.1f}%)"
+        f"({100 * (measured['ratio'] - 1):+.1f}%)\n"
+        f"the jobs' own wall times summed: {measured['reference_jobs_s']:.1f} s and {measured['engine_jobs_s']:.1f} s; "
+        f"CPU-seconds of Ray's own processes {measured['ray_cpu_s']:.1f} (sampled every 2 s), "
+        f"of the driver {measured['reference_driver_cpu_s']:.1f} and {measured['engine_driver_cpu_s']:.1f}"
     )
     assert measured["ratio"] <= CEILING[kind]
