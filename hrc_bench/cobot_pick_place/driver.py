@@ -20,6 +20,7 @@ from stable_baselines3.common.logger import KVWriter, Logger
 
 from hrc_bench.evaluation.seeding import epoch_seed
 from hrc_bench.training import run_log
+from hrc_bench.training.checkpoints import commit_checkpoint, recover
 
 METHODS = {"cql_sac": "CQL-SAC", "sac": "SAC offline", "bc": "Behaviour cloning"}
 SUB_TASKS = ("pick", "place")
@@ -126,7 +127,7 @@ def train_phase(
     torch.set_num_threads(1)  # small networks: one thread is fastest, and the budget is set for one core
     env = gym.make(task, phase=phase)
     suffix = ".pt" if algo == "bc" else ".zip"
-    done_file, ckpt = folder / "done.json", folder / "checkpoint"
+    done_file, ckpt = folder / "done.json", recover(folder / "checkpoint")
 
     def trained() -> Policy:
         if algo == "bc":
@@ -222,16 +223,19 @@ def train_phase(
             {"epoch": len(state["curve"]) + 1, "gradient_steps": done + chunk, **point, **train,
              "wall_time_s": state["wall_time_s"]}
         )  # fmt: skip
-        ckpt.mkdir(parents=True, exist_ok=True)
-        learner.save(ckpt / f"model.tmp{suffix}")
-        (ckpt / f"model.tmp{suffix}").replace(ckpt / f"model{suffix}")
         best = state.get("best")
-        if best is None or selection_key(point) > selection_key(best):
-            # the sub-policy kept: the best curve point so far (successes, then return; the earlier on a tie)
-            shutil.copyfile(ckpt / f"model{suffix}", ckpt / f"best.tmp{suffix}")
-            (ckpt / f"best.tmp{suffix}").replace(ckpt / f"best{suffix}")
+        improved = best is None or selection_key(point) > selection_key(best)
+        if (
+            improved
+        ):  # the sub-policy kept: the best curve point so far (successes, then return; the earlier on a tie)
             state["best"] = {"epoch": len(state["curve"]), "gradient_steps": done + chunk, **point}
-        atomic_write_json(ckpt / "progress.json", state)  # last: a checkpoint that has it is complete
+
+        def write(new: Path, improved: bool = improved) -> None:
+            learner.save(new / f"model{suffix}")
+            if improved:
+                shutil.copyfile(new / f"model{suffix}", new / f"best{suffix}")
+
+        commit_checkpoint(ckpt, write, state, keep=[f"best{suffix}"])  # whole, or the last one kept
         atomic_write_csv(folder / "curve.csv", state["curve"])
         bar.set_postfix(success=f"{point['eval_success']:.2f}", ret=f"{point['eval_return']:.2f}")
         bar.update(chunk)

@@ -38,7 +38,7 @@ from hrc_bench.cards import TaskCard, load_card, slug
 from hrc_bench.evaluation.protocol import evaluate, git_commit, results_file, run_episode, sb3_policy
 from hrc_bench.io import atomic_write_json
 from hrc_bench.training import run_log
-from hrc_bench.training.checkpoints import save_checkpoint
+from hrc_bench.training.checkpoints import recover, save_checkpoint
 from hrc_bench.training.hyperparams import load_hyperparams
 
 METHOD_NAMES = {"dqfd": "DQfD", "dqn": "DQN"}
@@ -142,7 +142,7 @@ def train_seed(
     env = gym.make(task, human=human)
     greedy_env = gym.make(task, human="oracle")
     products = tuple(env.unwrapped.products)  # type: ignore[attr-defined]
-    ckpt = run_dir / "checkpoint"
+    ckpt = recover(run_dir / "checkpoint")
     start = time.perf_counter()
     cls = model_class(algo)
     from stable_baselines3.common.logger import configure

@@ -70,7 +70,7 @@ from hrc_bench.evaluation.seeding import DEMO_SALT, derived_seed, resumed_seed
 from hrc_bench.io import atomic_write_csv, atomic_write_json
 from hrc_bench.teleop_assist.dtw import training_score
 from hrc_bench.training import run_log
-from hrc_bench.training.checkpoints import save_checkpoint
+from hrc_bench.training.checkpoints import recover, save_checkpoint
 from hrc_bench.training.hyperparams import load_hyperparams
 
 ALGO = "tqc_her"
@@ -355,7 +355,7 @@ def train(
             "node": run_log.node(),
         },
     )
-    ckpt = run_dir / "checkpoint"
+    ckpt = recover(run_dir / "checkpoint")
     capture = _capture()
     if (ckpt / "progress.json").exists():
         import json

@@ -51,7 +51,7 @@ from hrc_bench.evaluation.protocol import evaluate, git_commit, results_file, sb
 from hrc_bench.evaluation.seeding import resumed_seed
 from hrc_bench.io import atomic_write_json
 from hrc_bench.training import run_log
-from hrc_bench.training.checkpoints import save_checkpoint
+from hrc_bench.training.checkpoints import recover, save_checkpoint
 from hrc_bench.training.hyperparams import load_hyperparams
 from hrc_bench.warehouse_collect.columns import QUALITY
 
@@ -130,7 +130,7 @@ def _save(model: Any, folder: Path, state: dict[str, Any]) -> None:
 def _load_state(folder: Path) -> dict[str, Any] | None:
     import json
 
-    path = folder / "state.json"
+    path = recover(folder, "state.json") / "state.json"
     return json.loads(path.read_text()) if path.exists() else None
 
 

@@ -28,6 +28,7 @@ import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import hrc_bench  # noqa: F401
 from hrc_bench.training.engine import Job, check_plan, run_plan
@@ -131,10 +132,11 @@ class RayAccount(threading.Thread):
 ORDER = ("reference", "engine", "engine", "reference")  # ABBA: a drift in the machine's speed cancels
 
 
-def measure(kind: str) -> dict[str, float]:
+def measure(kind: str) -> dict[str, Any]:
     walls = {"reference": 0.0, "engine": 0.0}
     cpu = {"ray": 0.0, "engine_driver": 0.0, "reference_driver": 0.0}
     job_s = {"reference": 0.0, "engine": 0.0}  # the sum of the jobs' own wall times
+    each: list[float] = []  # each run's wall time, in ORDER
     with tempfile.TemporaryDirectory() as tmp:
         for k, runner in enumerate(ORDER):
             out = Path(tmp) / f"{k}-{runner}"
@@ -166,7 +168,8 @@ def measure(kind: str) -> dict[str, float]:
                 cpu["ray"] += sum(account.own.values())
                 status = {n: r.status for n, r in results.items()}
                 job_s[runner] += sum(r.seconds for r in results.values())
-            walls[runner] += time.perf_counter() - start
+            each.append(time.perf_counter() - start)
+            walls[runner] += each[-1]
             cpu[f"{runner}_driver"] += time.process_time() - driver
             failed = sorted(n for n, s in status.items() if s != "ok")
             assert not failed, f"{runner}: {failed} did not succeed (logs in {out / 'logs'})"
@@ -175,6 +178,7 @@ def measure(kind: str) -> dict[str, float]:
         "reference_s": walls["reference"],
         "engine_s": walls["engine"],
         "ratio": walls["engine"] / walls["reference"],
+        "runs_s": each,
         **{f"{k}_cpu_s": v for k, v in cpu.items()},
         **{f"{k}_jobs_s": v for k, v in job_s.items()},
     }
@@ -188,7 +192,9 @@ def test_the_engine_runs_the_smoke_plan_about_as_fast_as_the_runner_it_replaced(
     print(
         f"\n{kind} smoke plan, {measured['jobs']:.0f} jobs on {WORKERS} CPUs, each way twice ({', '.join(ORDER)}): "
         f"reference runner {measured['reference_s']:.1f} s, Ray engine {measured['engine_s']:.1f} s "
-        f"({100 * (measured['ratio'] - 1):+.1f}%)\n"
+        f"({100 * (measured['ratio'] - 1):+.1f}%); each run: "
+        + ", ".join(f"{runner} {s:.1f} s" for runner, s in zip(ORDER, measured["runs_s"], strict=True))
+        + "\n"
         f"the jobs' own wall times summed: {measured['reference_jobs_s']:.1f} s and {measured['engine_jobs_s']:.1f} s; "
         f"CPU-seconds of Ray's own processes {measured['ray_cpu_s']:.1f} (sampled every 2 s), "
         f"of the driver {measured['reference_driver_cpu_s']:.1f} and {measured['engine_driver_cpu_s']:.1f}"
