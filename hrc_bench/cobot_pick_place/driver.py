@@ -225,9 +225,7 @@ def train_phase(
         )  # fmt: skip
         best = state.get("best")
         improved = best is None or selection_key(point) > selection_key(best)
-        if (
-            improved
-        ):  # the sub-policy kept: the best curve point so far (successes, then return; the earlier on a tie)
+        if improved:  # the sub-policy kept: the best point so far (successes, return; earlier on a tie)
             state["best"] = {"epoch": len(state["curve"]), "gradient_steps": done + chunk, **point}
 
         def write(new: Path, improved: bool = improved) -> None:
