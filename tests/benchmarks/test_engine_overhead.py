@@ -12,7 +12,7 @@ replaced by a CPU-bound loop of its planned cost scaled down (10 job-seconds in 
 (about 8 s beside two trainings, ``ray.init``'s share) and stopping it; its per-job cost is under
 0.01 s. Against a plan this short the ratio is large, hence the loose ceiling: it guards against a
 per-job cost creeping in. ``HRC_BENCH_OVERHEAD_PLAN=smoke`` runs the real commands instead
-(``make smoke``'s jobs, twice each way: about 40 minutes on 2 idle cores), the measurement the
+(``make smoke``'s jobs, twice each way: about 45 minutes on 2 idle cores), the measurement the
 issue's 5% is about; the figures are in the issue's note. Each way runs twice, in the order
 reference, engine, engine, reference: the machine's speed drifted by more than 5% within an hour
 (the same jobs took 512 s and 603 s), which one run each way cannot tell from the engine's cost.
@@ -111,6 +111,8 @@ class RayAccount(threading.Thread):
         self.tick = os.sysconf("SC_CLK_TCK")
 
     def sample(self) -> None:
+        if not os.path.isdir("/proc"):  # Linux only: elsewhere Ray's own CPU is not counted (0)
+            return
         for pid in (int(p) for p in os.listdir("/proc") if p.isdigit() and int(p) != os.getpid()):
             try:
                 cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
