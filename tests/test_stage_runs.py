@@ -43,7 +43,7 @@ def test_setup_i_writes_a_valid_results_file(finished):
     results = load_results(path)
     card = load_card(TASK)
     assert len(results.records) == 7 * 3  # the final test: 3 episodes from each start
-    assert {r["start"] for r in results.records} == set(range(7))
+    assert {r["start"] for r in results.records} == set(range(7, 14))  # the held-out poses
     assert {r["human"] for r in results.records} == {"none"}
     data = json.loads(path.read_text())
     run = data["training"]["runs"]["0"]
@@ -123,6 +123,32 @@ def test_setup_ii_with_and_without_help(finished):
     assert comparison["total_success"]["n"] == 1 and len(comparison["steps"]["ci"]) == 2
     run = a["training"]["runs"]["0"]
     assert run["helper"] == "casual" and "human_steps" in run["stages"][0]
+
+
+def test_a_run_of_an_older_protocol_revision_is_evaluated_again(finished_copy, capsys):
+    """A finished Setup I whose final test is another revision's is re-tested from its best model, not retrained."""
+    out = finished_copy
+    done = out / "td3/warehouse_collect/smoke/run0/setup_i/summary.json"
+    summary = json.loads(done.read_text())
+    card = load_card(TASK)
+    stale = {
+        **summary,
+        "records": [{**r, "protocol_revision": card.revision - 1} for r in summary["records"]],
+    }
+    done.write_text(json.dumps(stale))
+    capsys.readouterr()
+    path = stage_runs.run_setup_i(TASK, [0], "smoke", out, progress=False, override=TINY)
+    assert f"its final test re-run under protocol revision {card.revision} (was {card.revision - 1})" in (
+        capsys.readouterr().out
+    )
+    again = json.loads(done.read_text())
+    assert again["records"] == summary["records"]  # the same model and protocol: the same episodes
+    assert again["stages"] == summary["stages"]  # nothing trained again
+    assert [r["to_revision"] for r in again["reevaluated"]] == [card.revision]
+    assert {r["protocol_revision"] for r in load_results(path).records} == {card.revision}
+    stage_runs.run_setup_i(TASK, [0], "smoke", out, progress=False, override=TINY)
+    assert "re-run" not in capsys.readouterr().out  # current now: reused as it is
+    assert len(json.loads(done.read_text())["reevaluated"]) == 1
 
 
 def test_setup_ii_needs_setup_i(tmp_path):

@@ -12,6 +12,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import hrc_bench  # noqa: F401
+from hrc_bench.cards import load_card
 from hrc_bench.evaluation.policies import RandomPolicy
 from hrc_bench.evaluation.protocol import run_episode
 from hrc_bench.warehouse_collect import env as wc
@@ -162,15 +163,24 @@ def test_out_of_range_actions_are_clipped():
 
 def test_start_poses():
     env = gym.make(TASK)
-    for k, (x, y, yaw) in enumerate(wc.STARTS):
-        env.reset(seed=0, options={"start": k})
+    assert (
+        len(wc.ALL_STARTS) == 14
+        and wc.ALL_STARTS[:7] == wc.STARTS
+        and wc.ALL_STARTS[7:] == wc.HELD_OUT_STARTS
+    )
+    for k, (x, y, yaw) in enumerate(wc.ALL_STARTS):
+        assert env.reset(seed=0, options={"start": k})[1]["start"] == k
         px, py, pyaw = env.unwrapped.robot_pose()
         assert (px, py) == pytest.approx((x, y)) and math.cos(pyaw - math.radians(yaw)) == pytest.approx(1)
-    starts = {gym.make(TASK).reset(seed=s)[1]["start"] for s in range(40)}
-    assert starts == set(range(7))  # sampled from the seed
+    starts = {gym.make(TASK).reset(seed=s)[1]["start"] for s in range(60)}
+    assert starts == set(range(7))  # sampled from the seed, among the training poses only
     assert gym.make(TASK, start=4).reset(seed=0)[1]["start"] == 4
-    with pytest.raises(ValueError, match=r"0\.\.6"):
-        env.reset(seed=0, options={"start": 7})
+    assert gym.make(TASK, start=11).reset(seed=0)[1]["start"] == 11
+    assert env.unwrapped.starts == wc.STARTS  # what validation loops over
+    with pytest.raises(ValueError, match=r"0\.\.13"):
+        env.reset(seed=0, options={"start": 14})
+    with pytest.raises(ValueError, match=r"0\.\.13"):
+        gym.make(TASK, start=14)
     with pytest.raises(ValueError, match="start"):
         gym.make(TASK, start=-1)
     with pytest.raises(ValueError, match="unknown reset options"):
@@ -256,6 +266,22 @@ def test_timestep_is_the_largest_accurate_one(driving_states):
     assert coarse.mean() > 2 * errors.mean() and coarse.mean() > 4e-3
 
 
+def test_held_out_starts_come_from_their_rule_and_are_new_poses():
+    """The final test's poses are the rule's output, clear of the boxes and away from every training pose."""
+    assert wc.derive_held_out_starts() == wc.HELD_OUT_STARTS
+    for x, y, yaw in wc.HELD_OUT_STARTS:
+        assert -180.0 <= yaw < 180.0 and max(abs(x), abs(y)) <= 0.85
+        assert all(math.hypot(x - sx, y - sy) >= 0.3 - 1e-9 for sx, sy, _ in wc.STARTS)
+        assert all(math.hypot(x - bx, y - by) > h * math.sqrt(2) + wc.ROBOT_RADIUS for bx, by, h in wc.BOXES)
+    card = load_card(TASK)
+    assert set(card.conditions) == set(range(7, 14))  # the final test: held-out poses only
+    # A pose is not approached at its start: no box counts before the first step.
+    env = gym.make(TASK)
+    for k in card.conditions:
+        assert env.reset(seed=0, options={"start": k})[1]["total_success"] == 0
+        assert env.step([0.5, 0.5])[4]["total_success"] == 0
+
+
 def test_scripted_collector_and_random_policy_anchor_the_task():
     """The scripted collector finds all 7 boxes from every start, in about 93 of the 200 steps.
 
@@ -273,6 +299,8 @@ def test_scripted_collector_and_random_policy_anchor_the_task():
         lengths.append(ep.length)
     # The wheel speed is calibrated with this (the docstring): 93 of 200 steps.
     assert 88 <= np.mean(lengths) <= 98
+    for start in range(7, 14):  # and from every held-out pose: the normalization's 1 is reachable
+        assert run_episode(env, scripted, seed=start, options={"start": start}).info["total_success"] == 7
     boxes = [
         run_episode(env, random, seed=s, options={"start": s % 7}).info["total_success"] for s in range(5)
     ]

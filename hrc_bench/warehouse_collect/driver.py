@@ -4,7 +4,7 @@ The Hu-bot study's protocol (Section 4.3), as the task card sets it:
 
 - **Setup I** (``setup_i``): TD3 learns alone for ``steps`` environment steps; after every stage
   of ``stage_steps`` the policy is validated by one deterministic episode from each of the 7
-  start poses. The best stage (most boxes, then fewest steps) is kept.
+  training start poses (the env's ``starts``). The best stage (most boxes, then fewest steps) is kept.
 - The best stage is inspected: its quality class (``very good`` 7 boxes and no behaviour
   problem, ``good`` at least 6, ``bad`` at least 3, ``very bad`` fewer), with behaviour problems
   named by a watching helper that only watches (``detect_problems``). Runs that are not *very
@@ -14,7 +14,8 @@ The Hu-bot study's protocol (Section 4.3), as the task card sets it:
   **Setup II-b** continues the same run for the same budget without the helper (plain TD3 with
   its Setup I settings and replay buffer): the control.
 - **Final test** (the protocol's ``evaluate``): the best policy of each run, 3 episodes from
-  each start, the robot alone.
+  each of the card's ``conditions``, the robot alone: since revision 4 the 7 held-out start
+  poses, from which no run trains or validates.
 
 A run writes under ``OUT/td3/warehouse_collect/<budget>/run<k>/``: ``setup_i/`` (``config.json``:
 the run's seed, budget, hyperparameters, the exact command, the commit and where it ran,
@@ -23,8 +24,9 @@ and buffer, ``summary.json``: the stages, the best one and the final test's reco
 ``setup_iia/`` / ``setup_iib/`` alike. A killed run started again with the same command resumes
 from its last stage (reseeded from the stage reached) and says so on stderr
 (``td3 run 0 setup I: resumed from .../run0/setup_i/checkpoint at stage 3 of 6``); a finished setup
-is reused (``td3 run 0 setup I: finished earlier, reusing its results``). Each setup's summary
-keeps its resume points (``resumed_from``).
+is reused (``td3 run 0 setup I: finished earlier, reusing its results``), its final test run
+again from its best model if its records are an older protocol revision's (noted in the summary's
+``reevaluated``). Each setup's summary keeps its resume points (``resumed_from``).
 
 The results files' times: ``meta.wall_time_s`` is the training time (the stages' learning and
 validation) summed over the runs and every attempt, the final test not included;
@@ -238,10 +240,8 @@ def setup_i(
     label = f"td3 run {seed} setup I"
     done = folder / "summary.json"
     if done.exists():
-        import json
-
         run_log.reused(label, done)
-        return dict(json.loads(done.read_text()))
+        return _current(card, done, TD3, "td3", label)
     hp = load_hyperparams("td3", card.id)
     _write_config(folder, card, "td3", seed, budget, hp)
     n_stages = budget["steps"] // budget["stage_steps"]
@@ -270,6 +270,31 @@ def setup_i(
     }
     atomic_write_json(done, summary)
     shutil.rmtree(folder / "checkpoint", ignore_errors=True)
+    return summary
+
+
+def _current(card: TaskCard, done: Path, cls: Any, method: str, label: str) -> dict[str, Any]:
+    """A finished setup's summary, its final test re-run from its best model if the card's protocol changed.
+
+    The final test's records carry the protocol revision they were made under; a summary from an
+    older revision (revision 4 moved the test to held-out start poses, and changed nothing that
+    trains) is evaluated again under the current card, and the re-evaluation is noted in it.
+    """
+    import json
+
+    summary = dict(json.loads(done.read_text()))
+    was = {r.get("protocol_revision") for r in summary["records"]}
+    if was == {card.revision}:
+        return summary
+    best = cls.load(done.parent / "best" / "model.zip", device="cpu")
+    summary["records"] = evaluate(sb3_policy(best), card, policy_id=method, train_seed=summary["seed"])
+    summary.setdefault("reevaluated", []).append(
+        {"from_revision": sorted(map(str, was)), "to_revision": card.revision, "commit": git_commit()}
+    )
+    atomic_write_json(done, summary)
+    print(
+        f"{label}: its final test re-run under protocol revision {card.revision} (was {', '.join(sorted(map(str, was)))})"
+    )
     return summary
 
 
@@ -309,10 +334,10 @@ def setup_ii(
     label = f"td3 run {seed} setup {'II-a' if with_help else 'II-b'}"
     done = folder / "summary.json"
     if done.exists():
-        import json
-
         run_log.reused(label, done)
-        return dict(json.loads(done.read_text()))
+        return _current(
+            card, done, HumanTD3 if with_help else TD3, "td3_help" if with_help else "td3_no_help", label
+        )
     best_i = run_dir / "setup_i" / "best"
     if not (best_i / "state.json").exists():
         raise FileNotFoundError(

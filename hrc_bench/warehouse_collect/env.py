@@ -51,7 +51,52 @@ STARTS: tuple[tuple[float, float, float], ...] = (
     (-0.80, -0.80, 45.0),
     (0.80, 0.85, -120.0),
 )
-"""The 7 start poses: x, y (m) and heading (degrees from +x, counter-clockwise)."""
+"""The 7 training start poses (indices 0..6): x, y (m) and heading (degrees from +x, counter-clockwise).
+
+Setup I and II train and validate from these, as the study does."""
+
+HELD_OUT_STARTS: tuple[tuple[float, float, float], ...] = (
+    (-0.35, 0.20, 20.0),
+    (0.40, 0.40, -115.0),
+    (0.25, 0.70, -105.0),
+    (0.40, -0.30, -170.0),
+    (0.75, -0.80, 80.0),
+    (0.70, -0.50, -50.0),
+    (-0.50, -0.65, -5.0),
+)
+"""The 7 held-out start poses (indices 7..13), the final test's (task card revision 4): no run
+trains or validates from them. Derived by :func:`derive_held_out_starts` (a test re-derives them)
+before any run from them, never chosen by a result."""
+
+ALL_STARTS = STARTS + HELD_OUT_STARTS
+"""Every start pose, by index: the 7 training poses, then the 7 held-out ones."""
+
+
+def derive_held_out_starts(
+    seed: int = 2027, n: int = 7, limit: float = 0.85, box_margin: float = 0.10, start_gap: float = 0.30
+) -> tuple[tuple[float, float, float], ...]:
+    """The rule ``HELD_OUT_STARTS`` come from: poses drawn uniformly from one seeded stream.
+
+    x and y uniform in [-limit, limit] m (the training poses' extent), rounded to 5 cm; the heading
+    uniform in [-180, 180) degrees, rounded to 5 degrees. A pose is kept when the robot clears every
+    box by ``box_margin`` (beyond the box's half-diagonal and the robot's radius) and is at least
+    ``start_gap`` from every training pose and every pose kept before it; the first ``n`` kept.
+    """
+    rng = np.random.default_rng(seed)
+    kept: list[tuple[float, float, float]] = []
+    while len(kept) < n:
+        x, y = (round(float(v) / 0.05) * 0.05 for v in rng.uniform(-limit, limit, 2))
+        yaw = round(float(rng.uniform(-180.0, 180.0)) / 5.0) * 5.0
+        yaw = yaw - 360.0 if yaw >= 180.0 else yaw
+        if any(
+            math.hypot(x - bx, y - by) < h * math.sqrt(2) + ROBOT_RADIUS + box_margin for bx, by, h in BOXES
+        ):
+            continue
+        if any(math.hypot(x - sx, y - sy) < start_gap for sx, sy, _ in STARTS + tuple(kept)):
+            continue
+        kept.append((round(x, 2), round(y, 2), float(yaw)))
+    return tuple(kept)
+
 
 SUBSTEPS = 20
 """Physics steps per action: 20 x 0.02 s = the study's 400 ms action."""
@@ -137,8 +182,10 @@ class WarehouseCollectEnv(gym.Env):
     -0.1 when none is.
 
     ## Starting State
-    One of ``STARTS``: ``start=k`` (kwarg) or ``reset(options={"start": k})`` picks one; ``None``
-    samples one uniformly from the seed. All 7 boxes are in place.
+    One of 14 start poses: ``start=k`` (kwarg) or ``reset(options={"start": k})`` picks one,
+    0..6 the training poses (``STARTS``), 7..13 the held-out test poses (``HELD_OUT_STARTS``,
+    the task card's final test); ``None`` samples a training pose uniformly from the seed. All 7
+    boxes are in place.
 
     ## Episode End
     Terminated when all 7 boxes are approached (``info["is_success"]``). Truncated at 200 steps by
@@ -177,13 +224,14 @@ class WarehouseCollectEnv(gym.Env):
     ## Arguments
     | Parameter | Type | Default | Description |
     |-----------|------|---------|-------------|
-    | `start` | `int \\| None` | `None` | the start pose index (0..6); `None`: one drawn uniformly from the reset seed |
+    | `start` | `int \\| None` | `None` | the start pose index (0..6 training, 7..13 held out); `None`: a training pose drawn uniformly from the reset seed |
     | `human` | `str \\| JoystickHelperProfile \\| None` | `None` | the joystick helper's profile; `None` or `"none"`: no helper |
     | `render_mode` | `str \\| None` | `None` | `"rgb_array"`: the top view beside the camera view |
     | `render_size` | `int` | `240` | the rendered view's height in pixels (16..480) |
 
     ## Version History
-    - v0: initial release.
+    - v0: initial release. Task card revision 4 added the held-out start poses 7..13 (the final
+      test's); poses 0..6 and everything else are unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2.5}  # noqa: RUF012
@@ -198,15 +246,16 @@ class WarehouseCollectEnv(gym.Env):
         from hrc_bench.warehouse_collect.profiles import get_helper_profile
 
         if start is not None and (
-            isinstance(start, bool) or not isinstance(start, int) or not 0 <= start < len(STARTS)
+            isinstance(start, bool) or not isinstance(start, int) or not 0 <= start < len(ALL_STARTS)
         ):
             raise ValueError(
-                f"start must be None or a start pose index in 0..{len(STARTS) - 1}, got {short_repr(start)}"
+                f"start must be None or a start pose index in 0..{len(ALL_STARTS) - 1}, got {short_repr(start)}"
             )
         if render_mode is not None and render_mode != "rgb_array":
             raise ValueError(f"render_mode must be None or 'rgb_array', got {short_repr(render_mode)}")
         self.start = start
-        self.starts = STARTS
+        self.starts = STARTS  # the training poses: what validation and a random start use
+        self.held_out_starts = HELD_OUT_STARTS
         self.n_substeps = SUBSTEPS
         self.render_mode = render_mode
         self.render_size = check_render_size(render_size)
@@ -313,10 +362,10 @@ class WarehouseCollectEnv(gym.Env):
         elif (
             isinstance(start, bool)
             or not isinstance(start, (int, np.integer))
-            or not 0 <= start < len(STARTS)
+            or not 0 <= start < len(ALL_STARTS)
         ):
             raise ValueError(
-                f"option start must be a start pose index in 0..{len(STARTS) - 1}, got {short_repr(start)}"
+                f"option start must be a start pose index in 0..{len(ALL_STARTS) - 1}, got {short_repr(start)}"
             )
         self._start_index = int(start)
         if self.helper is not None:
@@ -326,7 +375,7 @@ class WarehouseCollectEnv(gym.Env):
             )
         m, d = self._m, self._d
         mujoco.mj_resetData(m, d)
-        x, y, yaw = STARTS[self._start_index]
+        x, y, yaw = ALL_STARTS[self._start_index]
         half = math.radians(yaw) / 2
         d.qpos[:7] = (x, y, 0.0, math.cos(half), 0.0, 0.0, math.sin(half))
         for i, mocap in enumerate(self._box_mocap):
