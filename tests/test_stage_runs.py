@@ -138,8 +138,9 @@ def test_a_run_of_an_older_protocol_revision_is_evaluated_again(finished_copy, c
     done.write_text(json.dumps(stale))
     capsys.readouterr()
     path = stage_runs.run_setup_i(TASK, [0], "smoke", out, progress=False, override=TINY)
-    assert f"its final test re-run under protocol revision {card.revision} (was {card.revision - 1})" in (
-        capsys.readouterr().out
+    assert (
+        f"td3 run 0 setup I: its final test re-run under protocol revision {card.revision} (was {card.revision - 1})"
+        in (capsys.readouterr().err)
     )
     again = json.loads(done.read_text())
     assert again["records"] == summary["records"]  # the same model and protocol: the same episodes
@@ -147,7 +148,7 @@ def test_a_run_of_an_older_protocol_revision_is_evaluated_again(finished_copy, c
     assert [r["to_revision"] for r in again["reevaluated"]] == [card.revision]
     assert {r["protocol_revision"] for r in load_results(path).records} == {card.revision}
     stage_runs.run_setup_i(TASK, [0], "smoke", out, progress=False, override=TINY)
-    assert "re-run" not in capsys.readouterr().out  # current now: reused as it is
+    assert "re-run" not in capsys.readouterr().err  # current now: reused as it is
     assert len(json.loads(done.read_text())["reevaluated"]) == 1
 
 

@@ -88,6 +88,24 @@ def reused(label: str, path: Path | str) -> None:
     say(f"{label}: finished earlier, reusing its results ({path})")
 
 
+def stale_revisions(records: Sequence[Mapping[str, Any]], revision: int) -> list[str]:
+    """A finished seed's final-test records' protocol revisions, as text, when any is not ``revision``; else ``[]``.
+
+    A task card's revision changes when its evaluation does (held-out people or start poses, say);
+    a seed finished under an older one is tested again from its saved model, not retrained.
+    """
+    was = {r.get("protocol_revision") for r in records}
+    return [] if was == {revision} else sorted(map(str, was))
+
+
+def retested(label: str, summary: dict[str, Any], was: Sequence[str], revision: int, commit: str) -> None:
+    """Note in a seed's ``summary`` (and say) that its final test was run again under ``revision``."""
+    summary.setdefault("reevaluated", []).append(
+        {"from_revision": list(was), "to_revision": revision, "commit": commit}
+    )
+    say(f"{label}: its final test re-run under protocol revision {revision} (was {', '.join(was)})")
+
+
 def trained_only(label: str, seeds: Sequence[int], folder: Path | str) -> None:
     """Say (on stdout, a command's last line) that ``label`` trained ``seeds`` into ``folder`` and wrote no results file."""
     print(

@@ -278,23 +278,17 @@ def _current(card: TaskCard, done: Path, cls: Any, method: str, label: str) -> d
 
     The final test's records carry the protocol revision they were made under; a summary from an
     older revision (revision 4 moved the test to held-out start poses, and changed nothing that
-    trains) is evaluated again under the current card, and the re-evaluation is noted in it.
+    trains) is tested again under the current card (:func:`hrc_bench.training.run_log.stale_revisions`).
     """
     import json
 
     summary = dict(json.loads(done.read_text()))
-    was = {r.get("protocol_revision") for r in summary["records"]}
-    if was == {card.revision}:
-        return summary
-    best = cls.load(done.parent / "best" / "model.zip", device="cpu")
-    summary["records"] = evaluate(sb3_policy(best), card, policy_id=method, train_seed=summary["seed"])
-    summary.setdefault("reevaluated", []).append(
-        {"from_revision": sorted(map(str, was)), "to_revision": card.revision, "commit": git_commit()}
-    )
-    atomic_write_json(done, summary)
-    print(
-        f"{label}: its final test re-run under protocol revision {card.revision} (was {', '.join(sorted(map(str, was)))})"
-    )
+    was = run_log.stale_revisions(summary["records"], card.revision)
+    if was:
+        best = cls.load(done.parent / "best" / "model.zip", device="cpu")
+        summary["records"] = evaluate(sb3_policy(best), card, policy_id=method, train_seed=summary["seed"])
+        run_log.retested(label, summary, was, card.revision, git_commit())
+        atomic_write_json(done, summary)
     return summary
 
 
