@@ -11,6 +11,7 @@ import hrc_bench  # noqa: F401
 from hrc_bench.cards import load_card
 from hrc_bench.station_assist.human import (
     NAMED,
+    OUT_OF_RANGE,
     SUBASSEMBLY_PARTS,
     TEST,
     TRAIN,
@@ -50,6 +51,34 @@ def test_named_profiles_resolve_and_split():
         assert get_assembler_profile(name).name == name
     custom = AssemblerProfile("mine", work_time=3.0)
     assert get_assembler_profile(custom) is custom
+
+
+def test_revision_4_people_lie_outside_the_training_range_of_every_parameter():
+    """Each of them: every parameter beyond all train profiles', the demonstrations' station jitter included."""
+    from hrc_bench.station_assist import datasets
+
+    jitter_m, jitter_deg = datasets.config("HRC/StationAssist-v0").station_jitter
+    train = [NAMED[n] for n in TRAIN]
+    assert set(OUT_OF_RANGE) <= set(TEST)
+
+    def outside(value: float, values: list[float], band: float = 0.0) -> bool:
+        return value < min(values) - band or value > max(values) + band
+
+    scalars = ("work_time", "work_jitter", "switch_time", "switch_jitter", "fetch_time")
+    scalars += ("approach_rate", "approach_time", "dwell_time")
+    for name in OUT_OF_RANGE:
+        p = NAMED[name]
+        assert p.order not in {t.order for t in train}
+        for key in scalars:
+            assert outside(getattr(p, key), [getattr(t, key) for t in train]), (name, key)
+        for axis in range(3):
+            assert outside(p.station_offset[axis], [t.station_offset[axis] for t in train], 2 * jitter_m), (
+                name,
+                axis,
+            )
+        assert outside(p.station_yaw, [t.station_yaw for t in train], 2 * jitter_deg)
+        for k in range(2):
+            assert outside(p.comfort[k], [t.comfort[k] for t in train]), (name, "comfort")
 
 
 def test_unknown_profile_one_line_error():

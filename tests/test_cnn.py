@@ -239,13 +239,15 @@ def test_baseline_script_at_smoke_budget(tmp_path, capsys, monkeypatch):
     assert _run_script([*args, "--no-progress"]) == 0
     printed, err = capsys.readouterr()
     assert f"cnn d1 seed 0: finished earlier, reusing its results ({base / 'seed0' / 'eval.json'})" in err
+    card = load_card(SMALL)
+    n = len(card.test_humans)
     assert (
-        "closed loop on 3 episodes" in printed
+        f"closed loop on {n} episodes" in printed
     )  # smoke evaluates the first eval seed (the card's eval_seeds)
     path = out / "submissions" / "cnn_d1_station_assist_small_smoke.json"
     results = load_results(path)
     validate(path)  # what the leaderboard asks of it: the smoke tier's eval seeds, every test assembler
-    assert len(results.records) == 3 and {r["human"] for r in results.records} == {"slow", "hasty", "short"}
+    assert len(results.records) == n and {r["human"] for r in results.records} == set(card.test_humans)
     assert {r["eval_seed"] for r in results.records} == {load_card(SMALL).eval_seeds[0]}
     table = results.training["accuracy_table"]
     assert table["train"] == "D1" and table["validation"] == "D3" and 0 <= table["test_pct"] <= 100
@@ -255,6 +257,23 @@ def test_baseline_script_at_smoke_budget(tmp_path, capsys, monkeypatch):
         == json.loads((base / "seed0" / "eval.json").read_text())["records"]
     )
     assert json.loads(path.read_text())["training"]["time"]["seeds"]["0"]["status"] == "reused"
+
+    # A seed finished under an older protocol revision: its closed loop again, from its model.
+    done = base / "seed0" / "eval.json"
+    summary = json.loads(done.read_text())
+    stale = [{**r, "protocol_revision": card.revision - 1} for r in summary["records"]]
+    done.write_text(json.dumps({**summary, "records": stale}))
+    assert _run_script([*args, "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert (
+        f"cnn d1 seed 0: its final test re-run under protocol revision {card.revision} (was {card.revision - 1})"
+        in err
+    )
+    again = json.loads(done.read_text())
+    assert again["records"] == summary["records"]  # the same model and protocol: the same episodes
+    assert again["history"] == summary["history"] and [r["to_revision"] for r in again["reevaluated"]] == [
+        card.revision
+    ]
 
 
 def test_reference_policies_write_results(tmp_path, capsys):

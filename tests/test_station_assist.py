@@ -115,7 +115,7 @@ def test_reward_terms_sum_to_reward_and_costs():
     assert seen == {"reward_station", "reward_waiting", "reward_safety"} and costs > 0
 
 
-@pytest.mark.parametrize("human", ["slow", "hasty", "short", "bumpers-first"])
+@pytest.mark.parametrize("human", ["slow", "hasty", "short", "brisk", "languid", "restless", "bumpers-first"])
 def test_oracle_assembles_safely(human):
     env = gym.make(SMALL, human=human)
     ep = run_episode(env, StationOracle(), seed=5)

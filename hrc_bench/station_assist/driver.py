@@ -64,7 +64,24 @@ def train_seed(
     done = run_dir / "eval.json"
     if done.exists():
         run_log.reused(label, done)
-        return json.loads(done.read_text())
+        summary = json.loads(done.read_text())
+        was = run_log.stale_revisions(summary["records"], card.revision)
+        if was:  # the card's evaluation changed since: the closed loop again, from the saved model
+            from hrc_bench.station_assist.cnn import load_model
+
+            start = time.perf_counter()
+            summary["records"] = evaluate(
+                CNNPolicy(load_model(run_dir / "model.pt")),
+                card.evaluated_at(budget),
+                policy_id=f"cnn-{tag}",
+                train_seed=seed,
+                env_id=task,
+                progress=progress,
+            )
+            summary["eval_wall_time_s"] = round(time.perf_counter() - start, 3)
+            run_log.retested(label, summary, was, card.revision, git_commit())
+            atomic_write_json(done, summary)
+        return dict(summary)
     torch.set_num_threads(int(hp.get("threads", 1)))
     values = card.budget(budget).values
     config = CNNConfig(

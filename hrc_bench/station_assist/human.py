@@ -142,10 +142,61 @@ NAMED: dict[str, AssemblerProfile] = {
         AssemblerProfile(
             "short", station_offset=(0.02, 0.01, -0.025), station_yaw=4.0, work_time=25.5, approach_rate=0.2
         ),
+        # held-out test, revision 4: every parameter outside what training shows (the train
+        # profiles, their demonstrations' station jitter of 2 sd included: x -0.03..0.03,
+        # y -0.03..0.05, z -0.03..0.06 m, yaw -6..6 deg); an order no one trains with; stations
+        # moved away from the resting hands (+y), so every route stays clear of them
+        AssemblerProfile(
+            "brisk",
+            order=(1, 0, 3, 2),
+            station_offset=(-0.04, 0.06, -0.04),
+            station_yaw=-8.0,
+            comfort=(0.03, 20.0),
+            work_time=18.0,
+            work_jitter=0.25,
+            switch_time=1.0,
+            switch_jitter=0.2,
+            fetch_time=0.6,
+            approach_rate=0.45,
+            approach_time=0.9,
+            dwell_time=1.2,
+        ),
+        AssemblerProfile(
+            "languid",
+            order=(3, 2, 1, 0),
+            station_offset=(0.04, 0.06, 0.07),
+            station_yaw=8.0,
+            comfort=(0.05, 30.0),
+            work_time=42.0,
+            work_jitter=0.05,
+            switch_time=2.0,
+            switch_jitter=0.05,
+            fetch_time=1.4,
+            approach_rate=0.1,
+            approach_time=1.6,
+            dwell_time=0.5,
+        ),
+        AssemblerProfile(
+            "restless",
+            order=(3, 1, 2, 0),
+            station_offset=(0.04, 0.06, -0.04),
+            station_yaw=8.0,
+            comfort=(0.05, 20.0),
+            work_time=36.0,
+            work_jitter=0.3,
+            switch_time=1.9,
+            switch_jitter=0.25,
+            fetch_time=0.7,
+            approach_rate=0.6,
+            approach_time=0.8,
+            dwell_time=1.5,
+        ),
     )
 }
 TRAIN = ("steady", "quick", "reachy", "tall", "bumpers-first")
-TEST = ("slow", "hasty", "short")
+TEST = ("slow", "hasty", "short", "brisk", "languid", "restless")
+OUT_OF_RANGE = ("brisk", "languid", "restless")
+"""The held-out people of revision 4 whose every parameter lies outside the training range."""
 
 
 def assembler_profile_names() -> tuple[str, ...]:
