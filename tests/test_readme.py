@@ -48,7 +48,12 @@ def test_readme_cobot_figures_are_the_leaderboards():
         README.read_text(encoding="utf-8").split("### HRC/CobotPickPlace-v0")[1].split("###")[0].split()
     )
     with (README.parent / "leaderboards" / "cobot_pick_place.csv").open(encoding="utf-8", newline="") as f:
-        mean = {r["method"]: f"{float(r['mean']):.3f}" for r in csv.DictReader(f)}
+        # the paragraph quotes the full budget (the asymptote); a method's sitting row is another row
+        mean = {
+            r["method"]: f"{float(r['mean']):.3f}"
+            for r in csv.DictReader(f)
+            if r["budget"] in ("full", "none")
+        }
     assert f"CQL-SAC's TSR is {mean['CQL-SAC (mixed data)']} [95% CI" in text
     assert f"SAC offline ({mean['SAC offline (mixed data)']})" in text
     assert f"behaviour cloning ({mean['Behaviour cloning (mixed data)']})" in text
@@ -56,17 +61,19 @@ def test_readme_cobot_figures_are_the_leaderboards():
 
 
 def test_readme_station_assist_figures_are_the_results_files():
-    """The StationAssist paragraph's accuracies and closed-loop figures are the published CNN results'."""
+    """The StationAssist paragraph's accuracies and closed-loop figures are the published CNN results'.
+
+    Its `full` figures are protocol revision 3's (the files archived with it, which it names); its
+    revision-4 sentence is the published `sitting` file's.
+    """
     text = " ".join(
         README.read_text(encoding="utf-8").split("### HRC/StationAssist-v0")[1].split("###")[0].split()
     )
+    archive = "leaderboards/archive/station_assist_small_revision3"
+    assert f"`{archive}/`" in text
     slowest, to_best, weights = {}, {}, set()
     for tag, train in (("d1", "D1"), ("d1d2", "D1+D2")):
-        data = json.loads(
-            (
-                README.parent / "leaderboards" / "submissions" / f"cnn_{tag}_station_assist_small_full.json"
-            ).read_text()
-        )
+        data = json.loads((README.parent / archive / f"cnn_{tag}_station_assist_small_full.json").read_text())
         table, records = data["training"]["accuracy_table"], data["records"]
         success = 100 * sum(r["success"] for r in records) / len(records)
         violations = sum(r["safety_violations"] for r in records)
@@ -86,3 +93,16 @@ def test_readme_station_assist_figures_are_the_results_files():
     )
     (weight,) = weights
     assert f"weigh {weight:g} times as much in the loss" in text
+    sitting = json.loads(
+        (
+            README.parent / "leaderboards" / "submissions" / "cnn_sitting_station_assist_small_sitting.json"
+        ).read_text()
+    )
+    records = sitting["records"]
+    assert f"At protocol revision {records[0]['protocol_revision']}" in text
+    for people in (("slow", "hasty", "short"), ("brisk", "languid", "restless")):
+        mine = [r for r in records if r["human"] in people]
+        names = ", ".join(f"`{p}`" for p in people[:-1]) + f" and `{people[-1]}`"
+        assert f"{sum(r['success'] for r in mine)} of {len(mine)} episodes with {names}" in text
+    violations = sum(r["safety_violations"] for r in records)
+    assert f"{violations} safety violation{'' if violations == 1 else 's'} in all" in text

@@ -405,4 +405,5 @@ def test_a_tier_that_evaluates_fewer_eval_seeds_is_held_to_its_own_plan(tmp_path
     assert "\n" not in str(refused.value)
     data["meta"]["budget"] = "smoke"
     atomic_write_json(path, data)
-    assert len(validate(path).records) == len(data["records"]) == 15  # 5 train seeds x 3 test assemblers
+    n = 5 * len(load_card("HRC/StationAssistSmall-v0").test_humans)  # 5 train seeds x every test assembler
+    assert len(validate(path).records) == len(data["records"]) == n

@@ -98,7 +98,9 @@ def stale_revisions(records: Sequence[Mapping[str, Any]], revision: int) -> list
     return [] if was == {revision} else sorted(map(str, was))
 
 
-def retested(label: str, summary: dict[str, Any], was: Sequence[str], revision: int, commit: str) -> None:
+def retested(
+    label: str, summary: dict[str, Any], was: Sequence[str], revision: int, commit: str | None
+) -> None:
     """Note in a seed's ``summary`` (and say) that its final test was run again under ``revision``."""
     summary.setdefault("reevaluated", []).append(
         {"from_revision": list(was), "to_revision": revision, "commit": commit}
