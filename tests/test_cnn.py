@@ -284,7 +284,8 @@ def test_reference_policies_write_results(tmp_path, capsys):
     )
     assert "oracle: success 100.0%" in capsys.readouterr().out
     results = load_results(tmp_path / "submissions" / "oracle_station_assist_small.json")
-    assert len(results.records) == 9 and all(r["safety_violations"] == 0 for r in results.records)
+    n = len(load_card(SMALL).eval_seeds) * len(load_card(SMALL).test_humans)  # one episode each
+    assert len(results.records) == n and all(r["safety_violations"] == 0 for r in results.records)
     assert _run_script(["--task", SMALL, "--reference", "psychic", "--no-progress"]) == 2
     assert "unknown reference policy 'psychic'; known: hold, random, oracle" in capsys.readouterr().err
     assert _run_script(["--task", SMALL, "--reference", "oracle", "--train-only", "--no-progress"]) == 2

@@ -12,6 +12,7 @@ the digests rewritten.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import sys
@@ -63,8 +64,24 @@ GOLDEN = {  # computed at 5202076, before the restructure
         "HRC/TeleopAssistPickPlace-v0",
         "expert",
     ): "918c152f6e4311f48e896e003d254e9beb354d9979f0585764cbb6833d376839",
-    ("HRC/WarehouseCollect-v0", "random"): "1e07aecf05078c382d94345c9db9e0f5f6fc76396c41bc5a109fe17972ab6afa",
-    ("HRC/WarehouseCollect-v0", "expert"): "f4dd5488b5ac63ec9ee9f5ff52cdc93d8679bf44597fcc85910670f59bb04f0b",
+    # WarehouseCollect's card revision 4 moved the final test to held-out start poses, so its plan's
+    # first episodes are new ones (computed at revision 4); the training poses' episodes, revision
+    # 3's plan, are as they were (OLDER_PLANS)
+    ("HRC/WarehouseCollect-v0", "random"): "6bb4a3bd1ae4e8a22ba9ac9db4ce620840649708f849586fb38728caea5e8af7",
+    ("HRC/WarehouseCollect-v0", "expert"): "789644327436dd2bb41540982cfdb8c1e7ba197735f181cdb832561b6b1a65ae",
+}
+
+OLDER_PLANS = {  # (env id, policy, the plan's conditions): digest, from before the card's revision changed them
+    (
+        "HRC/WarehouseCollect-v0",
+        "random",
+        tuple(range(7)),
+    ): "1e07aecf05078c382d94345c9db9e0f5f6fc76396c41bc5a109fe17972ab6afa",
+    (
+        "HRC/WarehouseCollect-v0",
+        "expert",
+        tuple(range(7)),
+    ): "f4dd5488b5ac63ec9ee9f5ff52cdc93d8679bf44597fcc85910670f59bb04f0b",
 }
 
 
@@ -81,9 +98,14 @@ def _update(h: Any, value: Any) -> None:
         h.update(json.dumps(value, sort_keys=True, default=repr).encode())
 
 
-def digest(env_id: str, policy_name: str) -> str:
-    """SHA-256 of the first EPISODES episodes of the card's plan for ``env_id`` with a built-in policy."""
+def digest(env_id: str, policy_name: str, conditions: tuple[Any, ...] | None = None) -> str:
+    """SHA-256 of the first EPISODES episodes of the card's plan for ``env_id`` with a built-in policy.
+
+    ``conditions``: the plan's conditions instead of the card's (an older revision's plan).
+    """
     card = load_card(env_id)
+    if conditions is not None:
+        card = dataclasses.replace(card, conditions=conditions)
     probe = gym.make(env_id)
     products = getattr(probe.unwrapped, card.condition + "s", None) if card.conditions is None else None
     probe.close()
@@ -126,6 +148,14 @@ def test_the_first_episodes_are_bit_identical(env_id: str, policy_name: str) -> 
         f"{env_id} with builtin:{policy_name}: the episodes changed; a change of dynamics, reward or "
         "observation bumps the env's version (see this file's docstring)"
     )
+
+
+@pytest.mark.parametrize(("env_id", "policy_name", "conditions"), sorted(OLDER_PLANS))
+def test_an_older_revisions_plan_still_gives_its_episodes(
+    env_id: str, policy_name: str, conditions: tuple
+) -> None:
+    """A revision that changed only the evaluation plan changed no dynamics: the old plan's episodes hold."""
+    assert digest(env_id, policy_name, conditions) == OLDER_PLANS[env_id, policy_name, conditions]
 
 
 if __name__ == "__main__":

@@ -106,3 +106,25 @@ def test_readme_station_assist_figures_are_the_results_files():
         assert f"{sum(r['success'] for r in mine)} of {len(mine)} episodes with {names}" in text
     violations = sum(r["safety_violations"] for r in records)
     assert f"{violations} safety violation{'' if violations == 1 else 's'} in all" in text
+    counts = set()
+    for tag in ("d1", "d1d2"):  # the full rows at revision 4: the same two counts, quoted once
+        full = json.loads(
+            (
+                README.parent / "leaderboards" / "submissions" / f"cnn_{tag}_station_assist_small_full.json"
+            ).read_text()
+        )["records"]
+        assert {r["protocol_revision"] for r in full} == {sitting["records"][0]["protocol_revision"]}
+        counts.add(
+            tuple(
+                (
+                    sum(r["success"] for r in full if r["human"] in people),
+                    sum(r["human"] in people for r in full),
+                )
+                for people in (("slow", "hasty", "short"), ("brisk", "languid", "restless"))
+            )
+        )
+    ((first, second),) = counts
+    assert (
+        f"each succeeds in {first[0]} of {first[1]} episodes with the first three and in {second[0]} of {second[1]} with the other three"
+        in text
+    )
