@@ -1,6 +1,6 @@
 # hrc-bench: one command each for the main job and the tests, on a fresh machine.
 #   make smoke   set up, build the demonstrations, train and evaluate the reference baselines at
-#                the smoke budget, and print a summary of the leaderboard tables (10.5 minutes on 2 cores: see the README)
+#                the smoke budget, and print a summary of the leaderboard tables (about 11 minutes on 2 cores: see the README)
 #   make test    set up and run the test suite (what CI runs)
 #   make full    the same as smoke at the full budget, published to leaderboards/
 
