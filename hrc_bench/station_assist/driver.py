@@ -60,6 +60,20 @@ def train_seed(
     from hrc_bench.io import atomic_write_json
     from hrc_bench.station_assist.cnn import CNNConfig, CNNPolicy, save_model, train
 
+    def closed_loop(model: Any) -> tuple[list[dict[str, Any]], float]:
+        """The protocol's closed-loop episodes and their wall time (s); a tier may evaluate fewer
+        episodes than the protocol (smoke's eval_seeds)."""
+        start = time.perf_counter()
+        records = evaluate(
+            CNNPolicy(model),
+            card.evaluated_at(budget),
+            policy_id=f"cnn-{tag}",
+            train_seed=seed,
+            env_id=task,
+            progress=progress,
+        )
+        return records, round(time.perf_counter() - start, 3)
+
     label = f"cnn {tag} seed {seed}"
     done = run_dir / "eval.json"
     if done.exists():
@@ -69,16 +83,7 @@ def train_seed(
         if was:  # the card's evaluation changed since: the closed loop again, from the saved model
             from hrc_bench.station_assist.cnn import load_model
 
-            start = time.perf_counter()
-            summary["records"] = evaluate(
-                CNNPolicy(load_model(run_dir / "model.pt")),
-                card.evaluated_at(budget),
-                policy_id=f"cnn-{tag}",
-                train_seed=seed,
-                env_id=task,
-                progress=progress,
-            )
-            summary["eval_wall_time_s"] = round(time.perf_counter() - start, 3)
+            summary["records"], summary["eval_wall_time_s"] = closed_loop(load_model(run_dir / "model.pt"))
             run_log.retested(label, summary, was, card.revision, git_commit())
             atomic_write_json(done, summary)
         return dict(summary)
@@ -134,21 +139,13 @@ def train_seed(
     bar.close()
     save_model(model, run_dir / "model.pt")
     accuracy = _accuracies(model, demos, split)
-    start = time.perf_counter()
-    records = evaluate(  # a tier may evaluate fewer episodes than the protocol (smoke's eval_seeds)
-        CNNPolicy(model),
-        card.evaluated_at(budget),
-        policy_id=f"cnn-{tag}",
-        train_seed=seed,
-        env_id=task,
-        progress=progress,
-    )
+    records, eval_wall_time_s = closed_loop(model)
     summary = {
         "records": records,
         "accuracy": accuracy,
         "train_wall_time_s": round(history["wall_time_s"], 3),
         "resumed_from": resumed_from,
-        "eval_wall_time_s": round(time.perf_counter() - start, 3),
+        "eval_wall_time_s": eval_wall_time_s,
         "best_iteration": history["best_iteration"],
         "best_wall_time_s": round(history["best_wall_time_s"], 3),
         "iterations": history["iteration"],
