@@ -49,8 +49,8 @@ def test_warehouse_collect_protocol_numbers():
     )
     assert full["runs"] >= 10 and len(card.train_seeds) >= full["runs"]
     assert (
-        card.condition == "start"
-        and card.conditions == tuple(range(7, 14))
+        card.condition == "scene"
+        and card.conditions == tuple(range(7))
         and card.episodes_per_product == 3
     )
     assert card.evaluation_humans() == ("none",) and card.primary_metric == "total_success"

@@ -286,7 +286,7 @@ _TAKES = {
     "HRC/TeleopAssistPickPlace-v0": "none",
     "HRC/StationAssist-v0": "'start'",
     "HRC/StationAssistSmall-v0": "'start'",
-    "HRC/WarehouseCollect-v0": "'start'",
+    "HRC/WarehouseCollect-v0": "'start', 'scene'",
 }
 
 

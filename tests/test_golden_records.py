@@ -64,24 +64,27 @@ GOLDEN = {  # computed at 5202076, before the restructure
         "HRC/TeleopAssistPickPlace-v0",
         "expert",
     ): "918c152f6e4311f48e896e003d254e9beb354d9979f0585764cbb6833d376839",
-    # WarehouseCollect's card revision 4 moved the final test to held-out start poses, so its plan's
-    # first episodes are new ones (computed at revision 4); the training poses' episodes, revision
-    # 3's plan, are as they were (OLDER_PLANS)
-    ("HRC/WarehouseCollect-v0", "random"): "6bb4a3bd1ae4e8a22ba9ac9db4ce620840649708f849586fb38728caea5e8af7",
-    ("HRC/WarehouseCollect-v0", "expert"): "789644327436dd2bb41540982cfdb8c1e7ba197735f181cdb832561b6b1a65ae",
+    # WarehouseCollect's card revision 4 moved the final test to held-out start poses, revision 5 to
+    # held-out scenes (poses with box layouts), so its plan's first episodes are new ones (computed
+    # at revision 5); the older plans' episodes, the training poses' (revision 3) and the held-out
+    # poses' (revision 4), are as they were (OLDER_PLANS)
+    ("HRC/WarehouseCollect-v0", "random"): "5cb12aff60c53446ddcc82954c9c1c14c72cb397c96dda808f50d3efebde6115",
+    ("HRC/WarehouseCollect-v0", "expert"): "12593fbc5e6ef99e6df4d8ba532999c2c37ea6971957cb1528e269ec48bd77af",
 }
 
-OLDER_PLANS = {  # (env id, policy, the plan's conditions): digest, from before the card's revision changed them
-    (
-        "HRC/WarehouseCollect-v0",
-        "random",
-        tuple(range(7)),
-    ): "1e07aecf05078c382d94345c9db9e0f5f6fc76396c41bc5a109fe17972ab6afa",
-    (
-        "HRC/WarehouseCollect-v0",
-        "expert",
-        tuple(range(7)),
-    ): "f4dd5488b5ac63ec9ee9f5ff52cdc93d8679bf44597fcc85910670f59bb04f0b",
+OLDER_PLANS = {  # (env id, policy, the plan's condition and its values): digest, from before the card's revision changed them
+    ("HRC/WarehouseCollect-v0", "random", "start", tuple(range(7))): (  # revision 3's
+        "1e07aecf05078c382d94345c9db9e0f5f6fc76396c41bc5a109fe17972ab6afa"
+    ),
+    ("HRC/WarehouseCollect-v0", "expert", "start", tuple(range(7))): (
+        "f4dd5488b5ac63ec9ee9f5ff52cdc93d8679bf44597fcc85910670f59bb04f0b"
+    ),
+    ("HRC/WarehouseCollect-v0", "random", "start", tuple(range(7, 14))): (  # revision 4's
+        "6bb4a3bd1ae4e8a22ba9ac9db4ce620840649708f849586fb38728caea5e8af7"
+    ),
+    ("HRC/WarehouseCollect-v0", "expert", "start", tuple(range(7, 14))): (
+        "789644327436dd2bb41540982cfdb8c1e7ba197735f181cdb832561b6b1a65ae"
+    ),
 }
 
 
@@ -98,14 +101,17 @@ def _update(h: Any, value: Any) -> None:
         h.update(json.dumps(value, sort_keys=True, default=repr).encode())
 
 
-def digest(env_id: str, policy_name: str, conditions: tuple[Any, ...] | None = None) -> str:
+def digest(
+    env_id: str, policy_name: str, condition: str | None = None, conditions: tuple[Any, ...] | None = None
+) -> str:
     """SHA-256 of the first EPISODES episodes of the card's plan for ``env_id`` with a built-in policy.
 
-    ``conditions``: the plan's conditions instead of the card's (an older revision's plan).
+    ``condition`` and ``conditions``: the plan's reset option and its values instead of the card's
+    (an older revision's plan).
     """
     card = load_card(env_id)
     if conditions is not None:
-        card = dataclasses.replace(card, conditions=conditions)
+        card = dataclasses.replace(card, condition=condition or card.condition, conditions=conditions)
     probe = gym.make(env_id)
     products = getattr(probe.unwrapped, card.condition + "s", None) if card.conditions is None else None
     probe.close()
@@ -150,12 +156,13 @@ def test_the_first_episodes_are_bit_identical(env_id: str, policy_name: str) -> 
     )
 
 
-@pytest.mark.parametrize(("env_id", "policy_name", "conditions"), sorted(OLDER_PLANS))
+@pytest.mark.parametrize(("env_id", "policy_name", "condition", "conditions"), sorted(OLDER_PLANS))
 def test_an_older_revisions_plan_still_gives_its_episodes(
-    env_id: str, policy_name: str, conditions: tuple
+    env_id: str, policy_name: str, condition: str, conditions: tuple
 ) -> None:
     """A revision that changed only the evaluation plan changed no dynamics: the old plan's episodes hold."""
-    assert digest(env_id, policy_name, conditions) == OLDER_PLANS[env_id, policy_name, conditions]
+    key = (env_id, policy_name, condition, conditions)
+    assert digest(env_id, policy_name, condition, conditions) == OLDER_PLANS[key]
 
 
 if __name__ == "__main__":

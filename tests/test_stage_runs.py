@@ -42,8 +42,8 @@ def test_setup_i_writes_a_valid_results_file(finished):
     _, path = finished
     results = load_results(path)
     card = load_card(TASK)
-    assert len(results.records) == 7 * 3  # the final test: 3 episodes from each start
-    assert {r["start"] for r in results.records} == set(range(7, 14))  # the held-out poses
+    assert len(results.records) == 7 * 3  # the final test: 3 episodes in each scene
+    assert {r["scene"] for r in results.records} == set(range(7))  # the held-out scenes
     assert {r["human"] for r in results.records} == {"none"}
     data = json.loads(path.read_text())
     run = data["training"]["runs"]["0"]

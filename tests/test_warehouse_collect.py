@@ -267,19 +267,56 @@ def test_timestep_is_the_largest_accurate_one(driving_states):
 
 
 def test_held_out_starts_come_from_their_rule_and_are_new_poses():
-    """The final test's poses are the rule's output, clear of the boxes and away from every training pose."""
+    """The held-out poses (revision 4's final test, revision 5's scenes' poses) are the rule's output, clear of the boxes and away from every training pose."""
     assert wc.derive_held_out_starts() == wc.HELD_OUT_STARTS
     for x, y, yaw in wc.HELD_OUT_STARTS:
         assert -180.0 <= yaw < 180.0 and max(abs(x), abs(y)) <= 0.85
         assert all(math.hypot(x - sx, y - sy) >= 0.3 - 1e-9 for sx, sy, _ in wc.STARTS)
         assert all(math.hypot(x - bx, y - by) > h * math.sqrt(2) + wc.ROBOT_RADIUS for bx, by, h in wc.BOXES)
-    card = load_card(TASK)
-    assert set(card.conditions) == set(range(7, 14))  # the final test: held-out poses only
     # A pose is not approached at its start: no box counts before the first step.
     env = gym.make(TASK)
-    for k in card.conditions:
+    for k in range(7, 14):
         assert env.reset(seed=0, options={"start": k})[1]["total_success"] == 0
         assert env.step([0.5, 0.5])[4]["total_success"] == 0
+
+
+def test_held_out_scenes_come_from_their_rule_and_move_the_boxes():
+    """The final test's scenes: held-out pose 7 + k with layout k, the rule's, inside the walls, passable."""
+    assert wc.derive_held_out_layouts() == wc.HELD_OUT_LAYOUTS
+    card = load_card(TASK)
+    assert card.condition == "scene" and list(card.conditions) == list(range(7))  # every scene, only them
+    sizes = [h for _, _, h in wc.BOXES]
+    outside = 0
+    for k, layout in enumerate(wc.HELD_OUT_LAYOUTS):
+        assert [h for _, _, h in layout] == sizes  # the study's boxes, moved
+        sx, sy, _ = wc.HELD_OUT_STARTS[k]
+        for i, (x, y, h) in enumerate(layout):
+            assert max(abs(x), abs(y)) <= 1.0 - 0.05 - h + 1e-9  # 5 cm inside the walls' faces
+            assert math.hypot(x - sx, y - sy) >= h * math.sqrt(2) + wc.ROBOT_RADIUS + 0.10 - 1e-9
+            for bx, by, bh in layout[:i]:  # the robot fits between any two boxes
+                assert math.hypot(x - bx, y - by) >= (h + bh) * math.sqrt(2) + 2 * wc.ROBOT_RADIUS - 1e-9
+            outside += max(abs(x), abs(y)) > 0.70
+        assert layout != wc.BOXES
+    assert outside == 24  # of 49: outside the study's layout's extent (the card says so)
+    env = gym.make(TASK)
+    u = env.unwrapped
+    for k, layout in enumerate(wc.HELD_OUT_LAYOUTS):
+        obs, info = env.reset(seed=0, options={"scene": k})
+        assert info["scene"] == k and info["start"] == 7 + k and info["total_success"] == 0
+        assert u.remaining_boxes() == list(layout)
+        px, py, _ = u.robot_pose()
+        assert (px, py) == pytest.approx(wc.HELD_OUT_STARTS[k][:2])
+        mocap = [tuple(np.round(u.data.mocap_pos[i], 3)) for i in u._box_mocap]
+        assert mocap == [(x, y, h) for x, y, h in layout]
+        assert env.step([0.5, 0.5])[4]["total_success"] == 0
+    # A start after a scene puts the study's boxes back.
+    assert env.reset(seed=0, options={"start": 0})[1]["scene"] is None
+    assert u.remaining_boxes() == list(wc.BOXES)
+    for bad in (7, -1, True, 1.0, "0"):
+        with pytest.raises(ValueError, match=r"scene must be a held-out scene index in 0\.\.6"):
+            env.reset(seed=0, options={"scene": bad})
+    with pytest.raises(ValueError, match="not both"):
+        env.reset(seed=0, options={"scene": 0, "start": 7})
 
 
 def test_scripted_collector_and_random_policy_anchor_the_task():
@@ -301,6 +338,8 @@ def test_scripted_collector_and_random_policy_anchor_the_task():
     assert 88 <= np.mean(lengths) <= 98
     for start in range(7, 14):  # and from every held-out pose: the normalization's 1 is reachable
         assert run_episode(env, scripted, seed=start, options={"start": start}).info["total_success"] == 7
+    for scene in range(7):  # and in every held-out scene, the final test's
+        assert run_episode(env, scripted, seed=scene, options={"scene": scene}).info["total_success"] == 7
     boxes = [
         run_episode(env, random, seed=s, options={"start": s % 7}).info["total_success"] for s in range(5)
     ]

@@ -14,8 +14,8 @@ The Hu-bot study's protocol (Section 4.3), as the task card sets it:
   **Setup II-b** continues the same run for the same budget without the helper (plain TD3 with
   its Setup I settings and replay buffer): the control.
 - **Final test** (the protocol's ``evaluate``): the best policy of each run, 3 episodes from
-  each of the card's ``conditions``, the robot alone: since revision 4 the 7 held-out start
-  poses, from which no run trains or validates.
+  each of the card's ``conditions``, the robot alone: since revision 5 the 7 held-out scenes
+  (held-out start poses with held-out box layouts), none of which any run trains or validates in.
 
 A run writes under ``OUT/td3/warehouse_collect/<budget>/run<k>/``: ``setup_i/`` (``config.json``:
 the run's seed, budget, hyperparameters, the exact command, the commit and where it ran,
@@ -277,8 +277,8 @@ def _current(card: TaskCard, done: Path, cls: Any, method: str, label: str) -> d
     """A finished setup's summary, its final test re-run from its best model if the card's protocol changed.
 
     The final test's records carry the protocol revision they were made under; a summary from an
-    older revision (revision 4 moved the test to held-out start poses, and changed nothing that
-    trains) is tested again under the current card (:func:`hrc_bench.training.run_log.stale_revisions`).
+    older revision (revision 4 moved the test to held-out start poses, revision 5 to held-out
+    scenes, and neither changed anything that trains) is tested again under the current card (:func:`hrc_bench.training.run_log.stale_revisions`).
     """
     import json
 

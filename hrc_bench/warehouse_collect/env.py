@@ -98,6 +98,114 @@ def derive_held_out_starts(
     return tuple(kept)
 
 
+def derive_held_out_layouts(
+    seed: int = 2028, wall_clearance: float = 0.05, start_margin: float = 0.10
+) -> tuple[tuple[tuple[float, float, float], ...], ...]:
+    """The rule ``HELD_OUT_LAYOUTS`` come from: one box layout per held-out start pose, from one seeded stream.
+
+    The study's 7 boxes (their sizes, in order) placed anywhere on the arena's floor: each centre
+    x, y uniform in [-lim, lim] m with ``lim = 1 - wall_clearance - half_size`` (the box inside the
+    walls' inner faces, ``wall_clearance`` from them), rounded to 5 cm; redrawn until it clears the
+    scene's start pose as the start rule does (its half-diagonal, the robot's radius and
+    ``start_margin``) and leaves the robot's width (2 x ``ROBOT_RADIUS``) beyond the half-diagonals
+    to every box placed before it, so the robot fits between any two. Layout ``k`` goes with
+    held-out start ``k`` (scene ``k``); the boxes of layout 0, then of layout 1, ... from one stream.
+    """
+    rng = np.random.default_rng(seed)
+    root2 = math.sqrt(2)
+    layouts = []
+    for sx, sy, _ in HELD_OUT_STARTS:
+        placed: list[tuple[float, float, float]] = []
+        for _, _, h in BOXES:
+            lim = 1.0 - wall_clearance - h
+            while True:
+                x, y = (round(float(v) / 0.05) * 0.05 for v in rng.uniform(-lim, lim, 2))
+                if abs(x) > lim or abs(y) > lim:
+                    continue
+                if math.hypot(x - sx, y - sy) < h * root2 + ROBOT_RADIUS + start_margin:
+                    continue
+                if any(
+                    math.hypot(x - bx, y - by) < (h + bh) * root2 + 2 * ROBOT_RADIUS for bx, by, bh in placed
+                ):
+                    continue
+                placed.append((round(x, 2), round(y, 2), h))
+                break
+        layouts.append(tuple(placed))
+    return tuple(layouts)
+
+
+HELD_OUT_LAYOUTS: tuple[tuple[tuple[float, float, float], ...], ...] = (
+    (
+        (0.45, 0.85, 0.050),
+        (0.60, -0.20, 0.040),
+        (-0.20, -0.75, 0.060),
+        (-0.90, -0.40, 0.045),
+        (0.70, 0.15, 0.055),
+        (0.25, -0.85, 0.035),
+        (-0.50, 0.80, 0.070),
+    ),
+    (
+        (-0.50, -0.45, 0.050),
+        (-0.45, -0.80, 0.040),
+        (0.60, -0.30, 0.060),
+        (-0.05, 0.15, 0.045),
+        (-0.70, 0.35, 0.055),
+        (-0.40, 0.85, 0.035),
+        (-0.85, -0.40, 0.070),
+    ),
+    (
+        (-0.70, 0.25, 0.050),
+        (-0.85, -0.50, 0.040),
+        (0.55, -0.60, 0.060),
+        (0.45, -0.25, 0.045),
+        (0.85, 0.60, 0.055),
+        (0.75, 0.05, 0.035),
+        (-0.35, -0.25, 0.070),
+    ),
+    (
+        (-0.55, 0.80, 0.050),
+        (0.00, 0.05, 0.040),
+        (-0.45, -0.05, 0.060),
+        (-0.90, -0.75, 0.045),
+        (0.60, 0.30, 0.055),
+        (0.55, -0.55, 0.035),
+        (-0.30, -0.80, 0.070),
+    ),
+    (
+        (-0.30, 0.35, 0.050),
+        (-0.80, -0.70, 0.040),
+        (0.85, 0.15, 0.060),
+        (0.85, -0.45, 0.045),
+        (-0.75, 0.30, 0.055),
+        (-0.50, -0.30, 0.035),
+        (0.05, 0.35, 0.070),
+    ),
+    (
+        (0.60, -0.20, 0.050),
+        (-0.05, 0.15, 0.040),
+        (0.85, 0.20, 0.060),
+        (-0.80, 0.65, 0.045),
+        (-0.85, 0.15, 0.055),
+        (0.35, -0.75, 0.035),
+        (-0.20, 0.65, 0.070),
+    ),
+    (
+        (0.45, 0.50, 0.050),
+        (0.50, 0.05, 0.040),
+        (-0.10, 0.30, 0.060),
+        (0.25, -0.70, 0.045),
+        (0.85, 0.55, 0.055),
+        (0.80, 0.00, 0.035),
+        (-0.60, 0.40, 0.070),
+    ),
+)
+"""The final test's 7 box layouts (task card revision 5), layout ``k`` with held-out start ``k``:
+scene ``k``, the ``scene`` reset option. The study's boxes (sizes, in order) anywhere on the floor,
+most of them outside the study's layout's extent (|x|, |y| <= 0.70 m). Derived by
+:func:`derive_held_out_layouts` (a test re-derives them) before any run from them, never chosen by
+a result."""
+
+
 SUBSTEPS = 20
 """Physics steps per action: 20 x 0.02 s = the study's 400 ms action."""
 WHEEL_SPEED = 5.1
@@ -183,9 +291,12 @@ class WarehouseCollectEnv(gym.Env):
 
     ## Starting State
     One of 14 start poses: ``start=k`` (kwarg) or ``reset(options={"start": k})`` picks one,
-    0..6 the training poses (``STARTS``), 7..13 the held-out test poses (``HELD_OUT_STARTS``,
-    the task card's final test); ``None`` samples a training pose uniformly from the seed. All 7
-    boxes are in place.
+    0..6 the training poses (``STARTS``), 7..13 the held-out poses (``HELD_OUT_STARTS``, the task
+    card's final test at revision 4); ``None`` samples a training pose uniformly from the seed.
+    The 7 boxes are in the study's layout (``BOXES``). ``reset(options={"scene": k})``, k in 0..6,
+    is held-out scene k, the final test's since revision 5: held-out pose ``7 + k`` with held-out
+    box layout k (``HELD_OUT_LAYOUTS``, the same boxes elsewhere on the floor); ``info["scene"]``
+    is k (``None`` for a ``start``), ``info["start"]`` the pose. All 7 boxes are in place.
 
     ## Episode End
     Terminated when all 7 boxes are approached (``info["is_success"]``). Truncated at 200 steps by
@@ -231,7 +342,9 @@ class WarehouseCollectEnv(gym.Env):
 
     ## Version History
     - v0: initial release. Task card revision 4 added the held-out start poses 7..13 (the final
-      test's); poses 0..6 and everything else are unchanged.
+      test's); revision 5 the held-out scenes 0..6 (the reset option ``scene``: a held-out pose
+      with a held-out box layout, the final test's). Poses 0..6 in the study's layout, and
+      everything else, are unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2.5}  # noqa: RUF012
@@ -329,6 +442,8 @@ class WarehouseCollectEnv(gym.Env):
         self._obs_list: list[float] = [0.0] * 14
         self._steps = 0
         self._start_index = 0
+        self._scene: int | None = None
+        self._boxes = BOXES
         self._ended = NOT_STARTED  # "" while an episode runs; else why step() is refused
         self._renderer: Any = None
         self._fp_renderer: Any = None
@@ -354,9 +469,24 @@ class WarehouseCollectEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        options = check_reset_options(options, ("start",))
+        options = check_reset_options(options, ("start", "scene"))
         super().reset(seed=seed)
-        start = options.get("start", self.start)
+        scene = options.get("scene")
+        if scene is not None and "start" in options:
+            raise ValueError(
+                f"give option scene or option start, not both (scene {short_repr(scene)} has its own start pose)"
+            )
+        if scene is not None and (
+            isinstance(scene, bool)
+            or not isinstance(scene, (int, np.integer))
+            or not 0 <= scene < len(HELD_OUT_LAYOUTS)
+        ):
+            raise ValueError(
+                f"option scene must be a held-out scene index in 0..{len(HELD_OUT_LAYOUTS) - 1}, got {short_repr(scene)}"
+            )
+        start = options.get("start", self.start) if scene is None else len(STARTS) + int(scene)
+        self._scene = None if scene is None else int(scene)
+        self._boxes = BOXES if scene is None else HELD_OUT_LAYOUTS[int(scene)]
         if start is None:
             start = int(self.np_random.integers(len(STARTS)))
         elif (
@@ -378,12 +508,13 @@ class WarehouseCollectEnv(gym.Env):
         x, y, yaw = ALL_STARTS[self._start_index]
         half = math.radians(yaw) / 2
         d.qpos[:7] = (x, y, 0.0, math.cos(half), 0.0, 0.0, math.sin(half))
+        boxes = self._boxes
         for i, mocap in enumerate(self._box_mocap):
-            d.mocap_pos[mocap] = (BOXES[i][0], BOXES[i][1], BOXES[i][2])
+            d.mocap_pos[mocap] = (boxes[i][0], boxes[i][1], boxes[i][2])
             m.geom_group[self._box_geoms[i]] = 0
         mujoco.mj_forward(m, d)
-        self._remaining = list(range(len(BOXES)))
-        self._remaining_boxes = list(BOXES)
+        self._remaining = list(range(len(boxes)))
+        self._remaining_boxes = list(boxes)
         self._steps = 0
         self._pose = self._read_pose()
         obs = self._observe()
@@ -392,6 +523,7 @@ class WarehouseCollectEnv(gym.Env):
         self._ended = ""
         return obs, {
             "start": self._start_index,
+            "scene": self._scene,
             "total_success": 0,
             "steps": 0,
             "is_success": False,
@@ -460,26 +592,27 @@ class WarehouseCollectEnv(gym.Env):
         reach = ROBOT_RADIUS + APPROACH_DISTANCE
         gone = []
         best, nearest = math.inf, None
+        boxes = self._boxes
         for i in self._remaining:
-            cx, cy, s = BOXES[i]
+            cx, cy, s = boxes[i]
             dx = abs(x - cx) - s
             dy = abs(y - cy) - s
             dist = math.hypot(dx if dx > 0.0 else 0.0, dy if dy > 0.0 else 0.0)
             if dist < reach:
                 gone.append(i)
             elif dist < best:
-                best, nearest = dist, BOXES[i]
+                best, nearest = dist, boxes[i]
         self._nearest = (nearest, best)
         if gone:
             for i in gone:
                 self._d.mocap_pos[self._box_mocap[i]] = (
                     10.0 + 2.0 * i,
                     10.0,
-                    BOXES[i][2],
+                    boxes[i][2],
                 )  # out of the arena
                 self._m.geom_group[self._box_geoms[i]] = 5  # and out of the camera rays at once
             self._remaining = [i for i in self._remaining if i not in gone]
-            self._remaining_boxes = [BOXES[i] for i in self._remaining]
+            self._remaining_boxes = [boxes[i] for i in self._remaining]
         return len(gone)
 
     def _observe(self) -> np.ndarray:
