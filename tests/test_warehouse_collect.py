@@ -301,7 +301,7 @@ def test_held_out_scenes_come_from_their_rule_and_move_the_boxes():
     env = gym.make(TASK)
     u = env.unwrapped
     for k, layout in enumerate(wc.HELD_OUT_LAYOUTS):
-        obs, info = env.reset(seed=0, options={"scene": k})
+        _, info = env.reset(seed=0, options={"scene": k})
         assert info["scene"] == k and info["start"] == 7 + k and info["total_success"] == 0
         assert u.remaining_boxes() == list(layout)
         px, py, _ = u.robot_pose()
