@@ -48,11 +48,7 @@ def test_warehouse_collect_protocol_numbers():
         and full["help_stages"] * full["stage_steps"] == 5000
     )
     assert full["runs"] >= 10 and len(card.train_seeds) >= full["runs"]
-    assert (
-        card.condition == "scene"
-        and card.conditions == tuple(range(7))
-        and card.episodes_per_product == 3
-    )
+    assert card.condition == "scene" and card.conditions == tuple(range(7)) and card.episodes_per_product == 3
     assert card.evaluation_humans() == ("none",) and card.primary_metric == "total_success"
     assert card.reference["setup_i_total_success"] == 6.7
 
