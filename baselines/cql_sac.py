@@ -39,7 +39,9 @@ per sub-task ``<phase>/checkpoint/`` (SB3 ``save`` of the model, or BC's weights
 ``progress.json`` with the gradient steps done and the curve, after every epoch),
 ``<phase>/curve.csv``, then ``<phase>/model.zip`` (BC: ``model.pt``) and ``<phase>/done.json``
 (curve, gradient steps, time) once the sub-task is trained, and ``eval.json`` (the protocol's
-records, which marks the seed done: a finished run is reused, not retrained). A killed run
+records, which marks the seed done: a finished run is reused, not retrained; its records from an
+older protocol revision are made again from its saved sub-policies, noted as ``reevaluated`` in
+``eval.json``). A killed run
 started again with the same command resumes from its last epoch, with the weights an
 uninterrupted run would have (each epoch is reseeded from the seed and the gradient steps done).
 It says so on stderr, once per sub-task:

@@ -124,6 +124,11 @@ class TaskCard:
     """The reset option that the protocol varies (``product``, ``start``, ...)."""
     conditions: tuple[Any, ...] | None = None
     """Its values, each evaluated equally often (``None``: ``kwargs[condition + "s"]`` if any)."""
+    reset_options: dict[str, Any] = field(default_factory=dict)
+    """``[protocol] reset_options``: reset options every evaluation episode gets besides the
+    condition (CobotPickPlace's held-out ``ranges``); the card's revision fixes them, so a record
+    does not carry them. Evaluation (:mod:`hrc_bench.evaluation.protocol`) and ``hrc-bench verify``
+    reset with them; training and a task's own validation do not."""
     eval_humans: tuple[str, ...] | None = None
     """Who is present in evaluation episodes (``None``: the held-out test profiles)."""
     suite_entries: dict[str, str] = field(default_factory=dict)
@@ -169,6 +174,13 @@ class TaskCard:
         if self.eval_humans is not None:
             return self.eval_humans
         return self.humans_for(env_id or self.id)[1]
+
+    def episode_options(self, condition: Any) -> dict[str, Any] | None:
+        """The reset options of an evaluation episode in ``condition``: the fixed ``reset_options`` and the condition."""
+        options = dict(self.reset_options)
+        if condition is not None:
+            options[self.condition] = condition
+        return options or None
 
     def evaluated_at(self, budget: str) -> TaskCard:
         """The card as a run at ``budget`` is evaluated: a tier may evaluate fewer episodes per condition
@@ -230,6 +242,21 @@ def _suite_entries(table: Any, where: str) -> dict[str, str]:
     ):
         raise CardError(f"{where}: entries must be a table of method name = suite entry name (strings)")
     return dict(entries)
+
+
+def _reset_options(table: Any, condition: str, where: str) -> dict[str, Any]:
+    if not isinstance(table, dict) or not all(
+        isinstance(k, str) and k and isinstance(v, str | int | float) for k, v in table.items()
+    ):
+        raise CardError(
+            f"{where}: reset_options must be a table of reset option = its value (a string, number or "
+            f"boolean), got {table!r}"
+        )
+    if condition in table:
+        raise CardError(
+            f"{where}: reset_options must not set {condition!r}, the condition the protocol varies"
+        )
+    return dict(table)
 
 
 def _record_kwargs(table: Any, where: str) -> dict[str, tuple[Any, ...]]:
@@ -375,6 +402,11 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
         else None,
         condition=protocol.get("condition", "product"),
         conditions=tuple(_get(protocol, "conditions", list, where_p)) if "conditions" in protocol else None,
+        reset_options=_reset_options(
+            protocol.get("reset_options", {}),
+            protocol.get("condition", "product"),
+            f"{where_p} reset_options",
+        ),
         eval_humans=_str_list(protocol, "eval_humans", where_p) if "eval_humans" in protocol else None,
         suite_entries=_suite_entries(data.get("suite", {}), f"{path} [suite]"),
         record_kwargs=_record_kwargs(protocol.get("record_kwargs", {}), f"{path} [protocol.record_kwargs]"),

@@ -55,6 +55,8 @@ def cmd_describe(args: argparse.Namespace) -> None:
     )
     if card.eval_humans is not None:
         print(f"  evaluated with humans {', '.join(card.eval_humans)}")
+    if card.reset_options:
+        print(f"  every evaluation episode also resets with: {_plain(card.reset_options)}")
     if card.record_kwargs:
         print(f"  records may carry env kwargs: {_plain(card.record_kwargs)}")
     for name, budget in card.budgets.items():

@@ -76,6 +76,18 @@ def test_warehouse_collect_protocol_numbers():
             r"smoke\]: eval_seeds = 9 is more than the protocol's 3 eval seeds",
         ),
         (lambda d: d["protocol"]["budgets"]["smoke"].update(eval_seeds=0), r"eval_seeds must be at least 1"),
+        (
+            lambda d: d["protocol"].update(reset_options=["ranges"]),
+            r"reset_options must be a table of reset option = its value",
+        ),
+        (
+            lambda d: d["protocol"].update(reset_options={"ranges": ["held_out"]}),
+            r"reset_options must be a table of reset option = its value",
+        ),
+        (
+            lambda d: d["protocol"].update(reset_options={"product": "X"}),
+            r"reset_options must not set 'product', the condition the protocol varies",
+        ),
     ],
 )
 def test_malformed_card_clear_error(edit, match):

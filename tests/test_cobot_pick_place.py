@@ -204,6 +204,49 @@ def test_starting_states_of_the_phases():
         assert 0.045 < placed[20] < 0.052 and np.array_equal(placed[13:16], target)
 
 
+def test_held_out_ranges_move_the_block_and_the_target_out_of_every_dataset():
+    """Revision 4's final test: ``ranges="held_out"``, both ranges 10 cm away from the robot, nothing else changed."""
+    card = load_card(TASK)
+    assert card.reset_options == {"ranges": "held_out"}  # every test episode
+    assert card.episode_options("pick") == {"ranges": "held_out", "phase": "pick"}
+    (sx, sy), shift = cpp.RANGE_SIZE, cpp.HELD_OUT_SHIFT
+    assert shift == sx  # moved by their own length: the held-out and the study's ranges only touch
+    env = gym.make(TASK)
+    u = env.unwrapped
+    for seed in range(20):
+        obs, info = env.reset(seed=seed, options={"phase": "pick", "ranges": "held_out"})
+        assert info["ranges"] == "held_out"
+        obj, target = obs[0:3] + obs[7:10], obs[10:13]
+        (px, py), (qx, qy) = cpp.RANGES["held_out"]
+        assert abs(obj[0] - px) <= sx / 2 + 1e-3 and abs(obj[1] - py) <= sy / 2 + 1e-3
+        assert abs(target[0] - qx) <= sx / 2 + 1e-6 and abs(target[1] - qy) <= sy / 2 + 1e-6
+        assert obj[0] >= cpp.PICK_CENTRE[0] + sx / 2 - 1e-3 and target[0] >= cpp.PLACE_CENTRE[0] + sx / 2
+        study, info = env.reset(seed=seed, options={"phase": "pick"})
+        assert info["ranges"] == "study"
+        # the same draws, shifted: yaw and the offsets within the range are the study's
+        assert obs[0:3] == pytest.approx(study[0:3], abs=1e-6)
+        assert (obs[7:10] - study[7:10]) == pytest.approx([shift, 0, 0], abs=2e-3)
+        assert (obs[10:13] - study[10:13]) == pytest.approx([shift, 0, 0], abs=1e-6)
+    env.reset(seed=0, options={"ranges": "held_out"})
+    sites = [u.model.site_pos[u.model.site(n).id][:2] - cpp.ORIGIN[:2] for n in ("pick_range", "place_range")]
+    assert np.allclose(sites, cpp.RANGES["held_out"])  # drawn where they are
+    env.reset(seed=0)
+    sites = [u.model.site_pos[u.model.site(n).id][:2] - cpp.ORIGIN[:2] for n in ("pick_range", "place_range")]
+    assert np.allclose(sites, cpp.RANGES["study"])
+    for bad in ("far", 1, None, True):
+        with pytest.raises(ValueError, match=r"option ranges must be one of 'study', 'held_out', got "):
+            env.reset(seed=0, options={"ranges": bad})
+
+
+@pytest.mark.parametrize("phase", cpp.PHASES)
+def test_scripted_expert_succeeds_in_the_held_out_ranges(phase):
+    env = gym.make(TASK, phase=phase, human="calm")
+    expert = builtin_policy("expert", env)
+    episodes = [run_episode(env, expert, seed=1000 + s, options={"ranges": "held_out"}) for s in range(30)]
+    assert np.mean([ep.info["is_success"] for ep in episodes]) >= 0.95
+    assert all(ep.info["safety_cost"] == 0 for ep in episodes)
+
+
 def test_place_starts_from_the_spread_of_grasps_a_pick_leaves():
     """Revision 3: the place phase's grasps vary (height, tilt, the block off-centre), all held."""
     env = gym.make(TASK, phase="place")

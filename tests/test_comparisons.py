@@ -16,7 +16,7 @@ from hrc_bench.results.schema import ResultsError, load_results
 
 ROOT = Path(__file__).resolve().parent.parent
 PUBLISHED = ROOT / "leaderboards" / "submissions"
-COBOT = "HRC/CobotPickPlace-v0"
+LETTER = "HRC/LetterAssembly-v0"
 
 
 def _files(*names: str):
@@ -36,11 +36,11 @@ def test_every_card_comparison_names_two_of_its_reference_stems() -> None:
 
 
 def test_a_comparison_row_is_what_hrc_bench_compare_gives() -> None:
-    card = load_card(COBOT)
-    a, b = "cql_sac_mixed_cobot_pick_place_full.json", "sac_mixed_cobot_pick_place_full.json"
+    card = load_card(LETTER)
+    a, b = "dqfd_letter_assembly_full.json", "dqn_letter_assembly_full.json"
     header, rows = comparison_rows(_files(a, b), card)
-    assert header[4] == "a - b success [95% CI]"
-    (row,) = rows  # the second comparison (CQL-SAC minus BC) needs BC's file
+    assert header[4] == "a - b return [95% CI]"
+    (row,) = rows
     report = compare_files(PUBLISHED / a, PUBLISHED / b)
     lo, hi = report["ci"]
     assert row[1] == "full" and row[4] == f"{report['mean']:+.2f} [{lo:+.2f}, {hi:+.2f}]"
@@ -49,22 +49,20 @@ def test_a_comparison_row_is_what_hrc_bench_compare_gives() -> None:
 
 
 def test_the_same_method_on_both_sides_is_not_separated(tmp_path: Path) -> None:
-    card = load_card(COBOT)
-    source = PUBLISHED / "cql_sac_mixed_cobot_pick_place_full.json"
-    twin = atomic_write_json(
-        tmp_path / "sac_mixed_cobot_pick_place_full.json", json.loads(source.read_text())
-    )
+    card = load_card(LETTER)
+    source = PUBLISHED / "dqfd_letter_assembly_full.json"
+    twin = atomic_write_json(tmp_path / "dqn_letter_assembly_full.json", json.loads(source.read_text()))
     _, rows = comparison_rows([load_results(source), load_results(twin)], card)
     assert rows[0][4:] == ["+0.00 [+0.00, +0.00]", "0.50", "5", "no"]
 
 
 def test_other_seeds_are_said_in_the_row(tmp_path: Path) -> None:
-    card = load_card(COBOT)
-    source = PUBLISHED / "cql_sac_mixed_cobot_pick_place_full.json"
+    card = load_card(LETTER)
+    source = PUBLISHED / "dqfd_letter_assembly_full.json"
     data = json.loads(source.read_text())
     data["records"] = [r for r in data["records"] if r["train_seed"] != 4]
     data["meta"]["train_seeds"] = [0, 1, 2, 3]
-    fewer = atomic_write_json(tmp_path / "sac_mixed_cobot_pick_place_full.json", data)
+    fewer = atomic_write_json(tmp_path / "dqn_letter_assembly_full.json", data)
     _, rows = comparison_rows([load_results(source), load_results(fewer)], card)
     assert rows[0][4].startswith("not comparable: ") and "compare needs the same seeds" in rows[0][4]
     assert rows[0][5:] == ["-", "-", "-"]

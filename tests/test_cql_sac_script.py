@@ -103,6 +103,21 @@ def test_smoke_budget_writes_results_and_a_leaderboard_row(tmp_path, monkeypatch
     paths = build_leaderboard(out / "submissions", tmp_path / "leaderboards")
     table = next(p for p in paths if p.suffix == ".md").read_text()
     assert method in table
+    # A seed finished under an older protocol revision: its sub-policies are tested again, not retrained.
+    summary = json.loads((run_dir / "eval.json").read_text())
+    stale = [{**r, "protocol_revision": card.revision - 1} for r in summary["records"]]
+    (run_dir / "eval.json").write_text(json.dumps({**summary, "records": stale}))
+    again = run(*args)
+    assert again.returncode == 0, again.stderr
+    assert (
+        f"{algo} seed 0: its final test re-run under protocol revision {card.revision} (was {card.revision - 1})"
+        in again.stderr
+    )
+    retested = json.loads((run_dir / "eval.json").read_text())
+    assert retested["records"] == summary["records"]  # the same sub-policies and protocol: the same episodes
+    assert retested["phases"] == summary["phases"]  # nothing trained again
+    assert [r["to_revision"] for r in retested["reevaluated"]] == [card.revision]
+    assert "re-run" not in run(*args).stderr  # current now: reused as it is
 
 
 @pytest.mark.parametrize("algo", ["sac", "bc"])

@@ -281,7 +281,7 @@ def test_the_time_limit_wrapper_is_outside_the_env():
 _TAKES = {
     "HRC/LetterAssembly-v0": "'product'",
     "HRC/LetterAssemblyAmbiguous-v0": "'product'",
-    "HRC/CobotPickPlace-v0": "'phase'",
+    "HRC/CobotPickPlace-v0": "'phase', 'ranges'",
     "HRC/TeleopAssist-v0": "none",
     "HRC/TeleopAssistPickPlace-v0": "none",
     "HRC/StationAssist-v0": "'start'",

@@ -32,8 +32,10 @@ MAX_STEPS = 600
 """Steps hashed per episode at most: StationAssist's run to 5,400 image steps, whose first 600 do."""
 
 GOLDEN = {  # computed at 5202076, before the restructure
-    ("HRC/CobotPickPlace-v0", "random"): "700d25931c643fe243f3c679aed653ad743c4de3fabdf11a89ec145d53a2a488",
-    ("HRC/CobotPickPlace-v0", "expert"): "a02f70c7f8168c9f2d9f68c9be8534b3f1c9ce484fea641613fe1febbe66b0df",
+    # CobotPickPlace's card revision 4 moved the final test to held-out ranges (computed at revision
+    # 4); the study's ranges' episodes, revision 3's plan, are as they were (OLDER_PLANS)
+    ("HRC/CobotPickPlace-v0", "random"): "422f3b28ab95deac5a7896f2afa93ec239a16dcfbc9677b5082b507ab65e8715",
+    ("HRC/CobotPickPlace-v0", "expert"): "b28b9544fe58b1de4443408525efa5b57901b5bafc6928b2c0e7fe948eff6f76",
     ("HRC/LetterAssembly-v0", "random"): "4f4fd723cfe129987d868da8c5571de60bb7b613cf5131b46241e357e7f77f58",
     ("HRC/LetterAssembly-v0", "expert"): "bfe2f95214394a505b65a8d6a53772b6a7bb8842a7ab9f99af34dac71d306df3",
     (
@@ -72,18 +74,32 @@ GOLDEN = {  # computed at 5202076, before the restructure
     ("HRC/WarehouseCollect-v0", "expert"): "12593fbc5e6ef99e6df4d8ba532999c2c37ea6971957cb1528e269ec48bd77af",
 }
 
-OLDER_PLANS = {  # (env id, policy, the plan's condition and its values): digest, from before the card's revision changed them
-    ("HRC/WarehouseCollect-v0", "random", "start", tuple(range(7))): (  # revision 3's
-        "1e07aecf05078c382d94345c9db9e0f5f6fc76396c41bc5a109fe17972ab6afa"
+OLDER_PLANS: dict[tuple[str, str, str], tuple[dict[str, Any], str]] = {
+    # (env id, policy, which plan): the card fields that plan had, and its digest, from before the
+    # card's revision changed them
+    ("HRC/WarehouseCollect-v0", "random", "revision 3"): (
+        {"condition": "start", "conditions": tuple(range(7))},
+        "1e07aecf05078c382d94345c9db9e0f5f6fc76396c41bc5a109fe17972ab6afa",
     ),
-    ("HRC/WarehouseCollect-v0", "expert", "start", tuple(range(7))): (
-        "f4dd5488b5ac63ec9ee9f5ff52cdc93d8679bf44597fcc85910670f59bb04f0b"
+    ("HRC/WarehouseCollect-v0", "expert", "revision 3"): (
+        {"condition": "start", "conditions": tuple(range(7))},
+        "f4dd5488b5ac63ec9ee9f5ff52cdc93d8679bf44597fcc85910670f59bb04f0b",
     ),
-    ("HRC/WarehouseCollect-v0", "random", "start", tuple(range(7, 14))): (  # revision 4's
-        "6bb4a3bd1ae4e8a22ba9ac9db4ce620840649708f849586fb38728caea5e8af7"
+    ("HRC/WarehouseCollect-v0", "random", "revision 4"): (
+        {"condition": "start", "conditions": tuple(range(7, 14))},
+        "6bb4a3bd1ae4e8a22ba9ac9db4ce620840649708f849586fb38728caea5e8af7",
     ),
-    ("HRC/WarehouseCollect-v0", "expert", "start", tuple(range(7, 14))): (
-        "789644327436dd2bb41540982cfdb8c1e7ba197735f181cdb832561b6b1a65ae"
+    ("HRC/WarehouseCollect-v0", "expert", "revision 4"): (
+        {"condition": "start", "conditions": tuple(range(7, 14))},
+        "789644327436dd2bb41540982cfdb8c1e7ba197735f181cdb832561b6b1a65ae",
+    ),
+    ("HRC/CobotPickPlace-v0", "random", "revision 3"): (  # the study's ranges
+        {"reset_options": {}},
+        "700d25931c643fe243f3c679aed653ad743c4de3fabdf11a89ec145d53a2a488",
+    ),
+    ("HRC/CobotPickPlace-v0", "expert", "revision 3"): (
+        {"reset_options": {}},
+        "a02f70c7f8168c9f2d9f68c9be8534b3f1c9ce484fea641613fe1febbe66b0df",
     ),
 }
 
@@ -101,17 +117,13 @@ def _update(h: Any, value: Any) -> None:
         h.update(json.dumps(value, sort_keys=True, default=repr).encode())
 
 
-def digest(
-    env_id: str, policy_name: str, condition: str | None = None, conditions: tuple[Any, ...] | None = None
-) -> str:
+def digest(env_id: str, policy_name: str, **plan: Any) -> str:
     """SHA-256 of the first EPISODES episodes of the card's plan for ``env_id`` with a built-in policy.
 
-    ``condition`` and ``conditions``: the plan's reset option and its values instead of the card's
-    (an older revision's plan).
+    ``plan``: card fields instead of the card's (``condition``, ``conditions``, ``reset_options``:
+    an older revision's plan).
     """
-    card = load_card(env_id)
-    if conditions is not None:
-        card = dataclasses.replace(card, condition=condition or card.condition, conditions=conditions)
+    card = dataclasses.replace(load_card(env_id), **plan)
     probe = gym.make(env_id)
     products = getattr(probe.unwrapped, card.condition + "s", None) if card.conditions is None else None
     probe.close()
@@ -123,9 +135,7 @@ def digest(
         if hasattr(policy, "reset"):
             policy.reset(ep.reset_seed)
         privileged = getattr(policy, "privileged", False)
-        obs, info = env.reset(
-            seed=ep.reset_seed, options=None if ep.product is None else {card.condition: ep.product}
-        )
+        obs, info = env.reset(seed=ep.reset_seed, options=card.episode_options(ep.product))
         _update(h, obs)
         done, steps = False, 0
         while not done and steps < MAX_STEPS:
@@ -156,13 +166,11 @@ def test_the_first_episodes_are_bit_identical(env_id: str, policy_name: str) -> 
     )
 
 
-@pytest.mark.parametrize(("env_id", "policy_name", "condition", "conditions"), sorted(OLDER_PLANS))
-def test_an_older_revisions_plan_still_gives_its_episodes(
-    env_id: str, policy_name: str, condition: str, conditions: tuple
-) -> None:
+@pytest.mark.parametrize(("env_id", "policy_name", "which"), sorted(OLDER_PLANS))
+def test_an_older_revisions_plan_still_gives_its_episodes(env_id: str, policy_name: str, which: str) -> None:
     """A revision that changed only the evaluation plan changed no dynamics: the old plan's episodes hold."""
-    key = (env_id, policy_name, condition, conditions)
-    assert digest(env_id, policy_name, condition, conditions) == OLDER_PLANS[key]
+    plan, expected = OLDER_PLANS[env_id, policy_name, which]
+    assert digest(env_id, policy_name, **plan) == expected
 
 
 if __name__ == "__main__":

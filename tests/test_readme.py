@@ -7,6 +7,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 README = Path(__file__).resolve().parent.parent / "README.md"
@@ -41,23 +42,23 @@ def test_readme_confidence_intervals_are_leaderboard_rows():
     assert [q for q in quoted if q not in rows] == []
 
 
-def test_readme_cobot_figures_are_the_leaderboards():
-    """The CobotPickPlace paragraph's TSR of each method is the leaderboard's mean success (3 decimals:
-    0.946 is not the target's 0.95)."""
+def test_readme_cobot_figures_are_the_results_files():
+    """The CobotPickPlace paragraph's revision-3 TSR of each method is its archived file's mean success
+    (3 decimals: 0.946 is not the target's 0.95), and it names the archive."""
     text = " ".join(
         README.read_text(encoding="utf-8").split("### HRC/CobotPickPlace-v0")[1].split("###")[0].split()
     )
-    with (README.parent / "leaderboards" / "cobot_pick_place.csv").open(encoding="utf-8", newline="") as f:
-        # the paragraph quotes the full budget (the asymptote); a method's sitting row is another row
-        mean = {
-            r["method"]: f"{float(r['mean']):.3f}"
-            for r in csv.DictReader(f)
-            if r["budget"] in ("full", "none")
-        }
-    assert f"CQL-SAC's TSR is {mean['CQL-SAC (mixed data)']} [95% CI" in text
-    assert f"SAC offline ({mean['SAC offline (mixed data)']})" in text
-    assert f"behaviour cloning ({mean['Behaviour cloning (mixed data)']})" in text
-    assert f"the {mean['Scripted pick-and-place controller']} of the scripted controller" in text
+    archive = "leaderboards/archive/cobot_pick_place_revision3"
+    assert f"`{archive}/`" in text
+
+    def tsr(name: str) -> str:
+        data = json.loads((README.parent / archive / f"{name}.json").read_text(encoding="utf-8"))
+        return f"{np.mean([r['success'] for r in data['records']]):.3f}"
+
+    assert f"CQL-SAC's TSR was {tsr('cql_sac_mixed_cobot_pick_place_full')} (pick" in text
+    assert f"above SAC offline ({tsr('sac_mixed_cobot_pick_place_full')})" in text
+    assert f"behaviour cloning ({tsr('bc_mixed_cobot_pick_place_full')})" in text
+    assert f"the scripted controller's {tsr('expert_cobot_pick_place')}:" in text
 
 
 def test_readme_station_assist_figures_are_the_results_files():

@@ -266,12 +266,27 @@ def run_seed(
     from hrc_bench.training.hyperparams import load_hyperparams
 
     done_file = run_dir / "eval.json"
-    if done_file.exists():
-        run_log.reused(f"{algo} seed {seed}", done_file)
-        return json.loads(done_file.read_text())
     card = load_card(task)
     hp = load_hyperparams("cql_sac", task)
     values = card.budget(budget).values
+    if done_file.exists():
+        label = f"{algo} seed {seed}"
+        run_log.reused(label, done_file)
+        summary = dict(json.loads(done_file.read_text()))
+        was = run_log.stale_revisions(summary["records"], card.revision)
+        if was:  # finished under an older protocol revision: test its sub-policies again
+            pick, _ = train_phase(algo, task, hp, values, tier, "pick", seed, run_dir / "pick", False)
+            place, _ = train_phase(algo, task, hp, values, tier, "place", seed, run_dir / "place", False)
+            summary["records"] = evaluate(
+                ChainedPolicy(pick, place),
+                card.evaluated_at(budget),
+                policy_id=algo,
+                train_seed=seed,
+                progress=progress,
+            )
+            run_log.retested(label, summary, was, card.revision, git_commit())
+            atomic_write_json(done_file, summary)
+        return summary
     datasets = {phase: cobot_datasets.load(task, tier, phase, budget) for phase in SUB_TASKS}
     config = {
         "algo": algo,

@@ -46,6 +46,18 @@ RANGE_SIZE = (0.10, 0.15)
 PICK_CENTRE = (0.0, 0.13)
 PLACE_CENTRE = (0.0, -0.13)
 """The place range mirrors the pick range across the robot's x-z plane (y -> -y)."""
+HELD_OUT_SHIFT = RANGE_SIZE[0]
+"""The held-out ranges (reset option ``ranges="held_out"``, task card revision 4's final test):
+the study's two ranges moved along x, away from the robot, by their own length (10 cm), so that
+no block or target position they hold is one the study's ranges (and every dataset) hold."""
+RANGES = {
+    "study": (PICK_CENTRE, PLACE_CENTRE),
+    "held_out": (
+        (PICK_CENTRE[0] + HELD_OUT_SHIFT, PICK_CENTRE[1]),
+        (PLACE_CENTRE[0] + HELD_OUT_SHIFT, PLACE_CENTRE[1]),
+    ),
+}
+"""The pick and place ranges' centres (workspace frame, m) by the reset option ``ranges``."""
 
 MAX_TRANSLATION = 0.025
 """Metres per step of translation action 1, per axis: 0.25 m/s along each axis (ISO 10218's
@@ -252,6 +264,9 @@ class CobotPickPlaceEnv(FetchView, gym.Env):
     meets such grasps (seed 0's CQL-SAC pick: offsets of 3-4 mm std, heights of 6 mm std).
     ``phase="pick_and_place"``: as ``pick``. The target is uniform in the place range. The
     phase is the ``phase`` kwarg, or ``reset(options={"phase": ...})`` for one episode.
+    ``reset(options={"ranges": "held_out"})``: both ranges moved 10 cm along x, away from the
+    robot (``HELD_OUT_SHIFT``; ``RANGES``), where no dataset holds a block or a target; the
+    default ``"study"`` is the study's. ``info["ranges"]`` says which.
 
     ## Episode End
     Terminated with ``info["is_success"]`` when the phase is done: pick, the block held at its
@@ -316,6 +331,8 @@ class CobotPickPlaceEnv(FetchView, gym.Env):
     ## Version History
     - v0: initial release. Protocol revision 2: each phase truncated at its own steps.
       Revision 3: the place phase starts from varied grasps (before: one centred, level grasp).
+      The reset option ``ranges`` (``"held_out"``: the ranges moved 10 cm away from the robot)
+      added; without it every episode is as before.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
@@ -348,6 +365,7 @@ class CobotPickPlaceEnv(FetchView, gym.Env):
         self._gripper_body = m.body("robot0:gripper_link").id
         self._grip_site = m.site("robot0:grip").id
         self._target_site = m.site("target0").id
+        self._range_sites = (m.site("pick_range").id, m.site("place_range").id)
         self._target_body_pos = m.body_pos[m.site_bodyid[self._target_site]].copy()
         self._hand_mocap = int(m.body_mocapid[m.body("hand").id])
         self._palm_geom, self._fist_geom = m.geom("hand_palm").id, m.geom("hand_fist").id
@@ -464,8 +482,13 @@ class CobotPickPlaceEnv(FetchView, gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        options = check_reset_options(options, ("phase",))
+        options = check_reset_options(options, ("phase", "ranges"))
         phase = self._check_phase(options.get("phase", self.phase))
+        ranges = options.get("ranges", "study")
+        if not isinstance(ranges, str) or ranges not in RANGES:
+            raise ValueError(
+                f"option ranges must be one of {', '.join(map(repr, RANGES))}, got {short_repr(ranges)}"
+            )
         super().reset(seed=seed)
         self._episode_phase = phase
         self._step_limit = PHASE_STEPS[phase]
@@ -476,12 +499,11 @@ class CobotPickPlaceEnv(FetchView, gym.Env):
         mujoco.mj_resetData(m, d)
         mujoco.mj_setState(m, d, self._home_state, self._state_spec)
         self._reset_episode_state()
-        (px, py), (sx, sy) = PICK_CENTRE, RANGE_SIZE
+        ((px, py), (qx, qy)), (sx, sy) = RANGES[ranges], RANGE_SIZE
+        for site, (cx, cy) in zip(self._range_sites, RANGES[ranges], strict=True):  # where they are drawn
+            m.site_pos[site][:2] = (ORIGIN[0] + cx, ORIGIN[1] + cy)
         ox, oy, yaw = rng.uniform((px - sx / 2, py - sy / 2, -_PI / 4), (px + sx / 2, py + sy / 2, _PI / 4))
-        tx, ty = rng.uniform(
-            (PLACE_CENTRE[0] - sx / 2, PLACE_CENTRE[1] - sy / 2),
-            (PLACE_CENTRE[0] + sx / 2, PLACE_CENTRE[1] + sy / 2),
-        )
+        tx, ty = rng.uniform((qx - sx / 2, qy - sy / 2), (qx + sx / 2, qy + sy / 2))
         ox, oy, yaw, tx, ty = float(ox), float(oy), float(yaw), float(tx), float(ty)
         self._target = (tx, ty, HALF)
         self._lift_point = (ox, oy, HALF + LIFT)
@@ -525,6 +547,7 @@ class CobotPickPlaceEnv(FetchView, gym.Env):
         self._ended = ""
         return obs, {
             "phase": phase,
+            "ranges": ranges,
             "is_success": False,
             "picked": self._picked,
             "held": self._held,

@@ -220,7 +220,7 @@ def rollouts(
 
 
 def _options(card: TaskCard, ep: EvalEpisode) -> dict[str, Any] | None:
-    return None if ep.product is None else {card.condition: ep.product}
+    return card.episode_options(ep.product)
 
 
 def _run_one_by_one(

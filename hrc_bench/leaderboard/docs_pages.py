@@ -339,6 +339,8 @@ def _protocol(card: TaskCard) -> str:
     ]
     if conditions:
         rows.append([f"`{card.condition}` (reset option)", _codes(conditions) + ", each equally often"])
+    for key, value in card.reset_options.items():
+        rows.append([f"`{key}` (reset option)", f"`{value!r}` in every episode"])
     rows += [
         ["episodes", f"{per}: {n_episodes} in all"],
         ["primary metric", f"`{card.primary_metric}` (max {card.primary_max:g})"],

@@ -107,8 +107,7 @@ def replay(
     env: gym.Env, record: dict[str, Any], card: TaskCard, seed: int | None = None
 ) -> tuple[float, int, dict[str, Any], bool]:
     """Replay one record's actions from its reset seed: (return, length, last info, episode over)."""
-    condition = record.get(card.condition)
-    options = None if condition is None else {card.condition: condition}
+    options = card.episode_options(record.get(card.condition))
     if seed is None:
         seed = episode_seed(record["eval_seed"], record["episode"])
     env.reset(seed=seed, options=options)
