@@ -178,3 +178,26 @@ def test_the_sb3_adapter_acts_as_predict_to_the_bit_and_leaves_the_policy_in_eva
     batch = [space.sample() for _ in range(4)]
     stacked = {k: np.stack([b[k] for b in batch]) for k in batch[0]} if algo == "tqc" else np.stack(batch)
     assert np.array_equal(act(stacked), model.predict(stacked, deterministic=True)[0])
+
+
+def test_the_cards_fixed_reset_options_reach_every_evaluation_episode_and_its_replay():
+    """CobotPickPlace's ``reset_options`` (the held-out ranges): evaluation resets with them, and
+    ``verify``'s replay does the same from the card alone (records do not carry them)."""
+    import dataclasses
+
+    from hrc_bench.results.verify import replay
+
+    card = load_card("HRC/CobotPickPlace-v0")
+    assert card.reset_options == {"ranges": "held_out"}
+    card = dataclasses.replace(card, eval_seeds=(1000,), episodes_per_product=1, test_humans=("careful",))
+    env = gymnasium.make(card.id, human="careful")
+    expert = hrc_bench.evaluation.policies.builtin_policy("expert", env)
+    records = protocol.evaluate(expert, card, policy_id="builtin:expert", humans=("careful",))
+    assert [r["phase"] for r in records] == ["pick", "place", "pick_and_place"] and "ranges" not in records[0]
+    for r in records:  # the expert's actions replayed in the held-out ranges give the recorded episode
+        ret, length, _, over = replay(env, r, card)
+        assert over and length == r["length"] and ret == pytest.approx(r["return"], abs=1e-9)
+    study = dataclasses.replace(card, reset_options={})  # the same actions in the study's ranges
+    for r in records:
+        ret, length, _, _ = replay(env, r, study)
+        assert (ret, length) != (pytest.approx(r["return"], abs=1e-9), r["length"])
