@@ -201,7 +201,7 @@ HELD_OUT_LAYOUTS: tuple[tuple[tuple[float, float, float], ...], ...] = (
 )
 """The final test's 7 box layouts (task card revision 5), layout ``k`` with held-out start ``k``:
 scene ``k``, the ``scene`` reset option. The study's boxes (sizes, in order) anywhere on the floor,
-most of them outside the study's layout's extent (|x|, |y| <= 0.70 m). Derived by
+24 of the 49 outside the study's layout's extent (|x|, |y| <= 0.70 m). Derived by
 :func:`derive_held_out_layouts` (a test re-derives them) before any run from them, never chosen by
 a result."""
 
