@@ -206,7 +206,8 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
 
 
 def sitting_plan(out: str, publish: bool) -> list[Job]:
-    """The ``sitting`` tier's jobs: every reference and comparison method, 5 seeds (10 runs for TD3), on
+    """The ``sitting`` tier's jobs: every reference and comparison method, 5 seeds (10 runs for TD3, 10
+    seeds for CobotPickPlace's methods), on
     the tier's own datasets, then each study's paired comparison (``hrc-bench compare``).
 
     The untrained reference policies are the same at every tier (``anchors.py``, the CNN's
@@ -253,11 +254,14 @@ def sitting_plan(out: str, publish: bool) -> list[Job]:
             ("station-data", "station-val-test", "station-test"), 7500,
         ),
         Job("cobot-data", data(COBOT, "--budget", "sitting"), cost=400),
+        # CobotPickPlace's three methods at 10 seeds: at 5, CQL-SAC minus behaviour cloning's paired
+        # CI crossed 0 (+0.09 [-0.01, +0.22], revision 4), and issue 24 asks 10 where a study's
+        # comparison does; SAC offline too, as a comparison pairs the same seeds
         *(
             Job(f"{algo.replace('_', '-')}-cobot",
-                script("cql_sac", "--algo", algo, "--task", COBOT, "--dataset", "mixed", "--seeds", "0-4"),
+                script("cql_sac", "--algo", algo, "--task", COBOT, "--dataset", "mixed", "--seeds", "0-9"),
                 ("cobot-data",), cost)
-            for algo, cost in (("cql_sac", 21000), ("sac", 18000), ("bc", 3000))
+            for algo, cost in (("cql_sac", 42000), ("sac", 36000), ("bc", 6000))
         ),
         Job("anchors-cobot", (py, "baselines/anchors.py", "--task", COBOT, *o), cost=60),
         Job("tqc-her-teleop", script("tqc_her", "--task", TELEOP, "--mode", "reach", "--seeds", "0-4"), cost=1100),
