@@ -207,8 +207,8 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
 
 def sitting_plan(out: str, publish: bool) -> list[Job]:
     """The ``sitting`` tier's jobs: every reference and comparison method, 5 seeds (10 runs for TD3, 10
-    seeds for CobotPickPlace's methods), on
-    the tier's own datasets, then each study's paired comparison (``hrc-bench compare``).
+    seeds for CobotPickPlace's methods), on the tier's own datasets, then each study's paired
+    comparison (``hrc-bench compare``).
 
     The untrained reference policies are the same at every tier (``anchors.py``, the CNN's
     ``--reference``); TeleopAssist's operator references come with the TQC + HER job. Costs are
