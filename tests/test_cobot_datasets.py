@@ -59,39 +59,75 @@ def test_build_is_deterministic_and_the_card_matches_the_data():
     assert card["protocol_revision"] == load_card(TASK).revision and dataset.env_spec.kwargs == {
         "phase": "place"
     }
+    assert card["data_version"] == cobot_datasets.DATA_VERSION and card["build"] == {
+        **cobot_datasets.build_settings(TASK),
+        "episodes": 6,
+    }
     # the episodes were not drawn with a seed of the protocol's evaluation episodes
     eval_seeds = {episode_seed(e, i) for e in load_card(TASK).eval_seeds for i in range(1000)}
     assert not {int(m["seed"]) for m in meta} & eval_seeds
     assert {int(m["seed"]) for m in meta} <= set(range(card["seeds"][0], card["seeds"][1] + 1))
 
 
-def test_a_dataset_of_another_env_version_or_protocol_revision_is_refused(monkeypatch):
+def test_a_new_protocol_revision_keeps_the_data_and_stale_data_is_refused(monkeypatch):
     cobot_datasets.build(TASK, "expert", "pick", episodes=2)
     real = load_card(TASK)
-    with monkeypatch.context() as patch:  # the card moved on to a new protocol revision
+    rebuild = f"; rebuild it with `hrc-bench datasets build --task {TASK} --overwrite`"
+    # A protocol revision that changes only the evaluation (revision 4's held-out ranges) keeps it.
+    with monkeypatch.context() as patch:
         patch.setattr(
             cobot_datasets, "load_card", lambda task: dataclasses.replace(real, revision=real.revision + 1)
         )
+        assert cobot_datasets.load(TASK, "expert", "pick").total_episodes == 2
+
+    # The card's [datasets] settings changed: the recording is not the card's.
+    noisier = dataclasses.replace(cobot_datasets.config(TASK), noise_std=0.3)
+    with monkeypatch.context() as patch:
+        patch.setattr(cobot_datasets, "config", lambda task: noisier)
         with pytest.raises(ValueError) as refused:
             cobot_datasets.load(TASK, "expert", "pick")
     message = str(refused.value)
-    assert "\n" not in message
-    assert (
-        f"built for {TASK} (pick, protocol revision {real.revision}), not {TASK} (pick, revision {real.revision + 1})"
-        in message
-    )
-    assert f"rebuild it with `hrc-bench datasets build --task {TASK} --overwrite`" in message
+    assert "\n" not in message and message.endswith(rebuild)
+    assert "built with other [datasets] settings: noise_std 0.2 (the card: 0.3)" in message
 
-    # A dataset built for another version of the env (its stored env spec says so).
+    # A dataset recorded at another data version (an older hrc-bench's recording).
     path = datasets_root() / cobot_datasets.dataset_id(TASK, "expert", "pick") / "data" / "metadata.json"
     meta = json.loads(path.read_text())
+    older = json.loads(json.dumps(meta))
+    older["hrc_bench"]["data_version"] = cobot_datasets.DATA_VERSION - 1
+    path.write_text(json.dumps(older))
+    with pytest.raises(ValueError) as refused:
+        cobot_datasets.load(TASK, "expert", "pick")
+    assert f"data version {cobot_datasets.DATA_VERSION - 1}; this hrc-bench reads " in str(refused.value)
+    assert str(refused.value).endswith(f"data version {cobot_datasets.DATA_VERSION}" + rebuild)
+
+    # A dataset built for another version of the env (its stored env spec says so).
     meta["env_spec"] = meta["env_spec"].replace(TASK, "HRC/CobotPickPlace-v1")
     path.write_text(json.dumps(meta))
-    with pytest.raises(
-        ValueError,
-        match=rf"built for HRC/CobotPickPlace-v1 \(pick, protocol revision {real.revision}\), not {TASK}",
-    ):
+    with pytest.raises(ValueError) as refused:
         cobot_datasets.load(TASK, "expert", "pick")
+    assert str(refused.value) == (
+        f"dataset {cobot_datasets.dataset_id(TASK, 'expert', 'pick')} was built for HRC/CobotPickPlace-v1 (pick), not {TASK} (pick)"
+        + rebuild
+    )
+
+
+def test_a_plain_build_rebuilds_a_stale_dataset_and_keeps_a_current_one(monkeypatch, capsys):
+    did = cobot_datasets.dataset_id(TASK, "expert", "pick")
+    cobot_datasets.build(TASK, "expert", "pick", episodes=2)
+    with pytest.raises(
+        FileExistsError, match=f"dataset {did} already built under .*; pass --overwrite to rebuild"
+    ):
+        cobot_datasets.build(TASK, "expert", "pick", episodes=2)
+    capsys.readouterr()
+    noisier = dataclasses.replace(cobot_datasets.config(TASK), noise_std=0.3)
+    monkeypatch.setattr(cobot_datasets, "config", lambda task: noisier)
+    cobot_datasets.build(TASK, "expert", "pick", episodes=2)  # no --overwrite: the stored one is stale
+    assert capsys.readouterr().out == (
+        f"{did}: stale, rebuilding it (dataset {did} was built with other [datasets] settings: "
+        "noise_std 0.2 (the card: 0.3))\n"
+    )
+    assert cobot_datasets.card_of(cobot_datasets.load(TASK, "expert", "pick"))["build"]["noise_std"] == 0.3
 
 
 def test_missing_dataset_and_bad_names_are_one_line_errors(capsys):

@@ -18,9 +18,12 @@ seed, which are hashed 32-bit integers). A build is deterministic: two builds ar
 
 Each dataset carries a *dataset card* (episodes, steps, success share, mean/min/max return,
 per source) in its Minari metadata (``metadata["hrc_bench"]``), printed by the build, with the
-task id, the protocol revision and the build settings it was made with. :func:`load` refuses a
-dataset built for another env version or protocol revision, with a one-line error naming the
-rebuild command. Datasets are built in a temporary folder and moved into place, so a crash
+task id, the data version, the build settings it was made with and the protocol revision it was
+built under. :func:`load` refuses a dataset built for another env version, data version or build
+settings (the card's ``[datasets]``), with a one-line error naming the rebuild command. The data
+has a version of its own (the id's ``-vN``, :data:`DATA_VERSION`) because a protocol revision
+that changes only the evaluation (revision 4: the held-out ranges) leaves every recording as it
+was: such a revision keeps the datasets users have built. Datasets are built in a temporary folder and moved into place, so a crash
 never leaves a half-written one. ``infos["is_success"]`` holds the env's success flag per step,
 and each episode's Minari metadata its ``source`` (expert, noisy, failed), ``human`` and ``success``.
 
@@ -57,7 +60,12 @@ from hrc_bench.training.datasets import (
     staged_build,
 )
 
-FORMAT = "hrc-bench/cobot-offline/1"
+FORMAT = "hrc-bench/cobot-offline/2"
+"""The dataset card's format (2: ``data_version``, and datasets checked by it, not by protocol revision)."""
+DATA_VERSION = 0
+"""The datasets' own version, the id's ``-vN``: bumped when a build with the same card settings
+records other episodes (the env's dynamics, the scripted controller, the people's simulation).
+v0 since protocol revision 1; revisions 2 to 4 changed the evaluation only."""
 PHASES = ("pick", "place")
 TIERS = ("expert", "noisy", "mixed")
 SOURCES = {"expert": ("expert",), "noisy": ("noisy",), "mixed": ("expert", "noisy", "failed")}
@@ -151,7 +159,7 @@ def dataset_id(task_id: str, tier: str, phase: str, budget: str = "full") -> str
     if phase not in PHASES:
         raise ValueError(f"unknown sub-task {phase!r} for the datasets; known: {', '.join(PHASES)}")
     part = "-sitting" if datasets_of(budget) == SITTING else ""
-    return f"hrc-bench/{slug(task_id).replace('_', '-')}/{phase}-{tier}{part}-v0"
+    return f"hrc-bench/{slug(task_id).replace('_', '-')}/{phase}-{tier}{part}-v{DATA_VERSION}"
 
 
 def build_command(task_id: str, tier: str, budget: str = "full") -> str:
@@ -276,18 +284,18 @@ def dataset_card(
     for source in SOURCES[tier]:
         rows = [i for i, a in enumerate(about) if a["source"] == source]
         by_source[source] = _stats([about[i] for i in rows], sum(lengths[i] for i in rows))
-    cfg = asdict(config(task_id))
     own = {} if sitting is None else {"budget": SITTING, "sitting": sitting}
     return {
         "format": FORMAT,
         **own,
         "task": task_id,
-        "protocol_revision": card.revision,
+        "data_version": DATA_VERSION,
+        "protocol_revision": card.revision,  # the revision it was built under, for the record
         "phase": phase,
         "tier": tier,
         **_stats(about, sum(lengths)),
         "sources": by_source,
-        "build": {**{k: v for k, v in cfg.items() if k not in ("phases", "tiers")}, "episodes": len(buffers)},
+        "build": {**build_settings(task_id), "episodes": len(buffers)},
         "seeds": [min(a["seed"] for a in about), max(a["seed"] for a in about)],
     }
 
@@ -303,16 +311,38 @@ def format_card(did: str, info: dict[str, Any]) -> str:
     )
 
 
-def _refuse_existing(did: str, overwrite: bool) -> Path:
-    target = datasets_root() / did
-    if target.exists() and not overwrite:
-        raise FileExistsError(f"dataset {did} already exists at {target}; pass --overwrite to rebuild it")
-    return target
+def _state(task_id: str, did: str, phase: str) -> str | None:
+    """``None`` if no dataset ``did`` is built, ``""`` if a current one is, else why it is stale
+    (what :func:`check_built_for` refuses)."""
+    if not (datasets_root() / did).exists():
+        return None
+    import minari
+
+    try:
+        check_built_for(minari.load_dataset(did), task_id, phase)
+    except ValueError as stale:
+        return str(stale).split("; rebuild it with")[0]
+    return ""
+
+
+def _targets(task_id: str, tier: str, budget: str, phases: Sequence[str], overwrite: bool) -> list[Path]:
+    """Where the datasets of ``phases`` go. ``FileExistsError`` if every one is built and current
+    (``--overwrite`` rebuilds them); a stale one is rebuilt, saying why."""
+    dids = [dataset_id(task_id, tier, phase, budget) for phase in phases]
+    states = [_state(task_id, did, phase) for did, phase in zip(dids, phases, strict=True)]
+    if not overwrite and all(state == "" for state in states):
+        raise FileExistsError(
+            f"dataset {', '.join(dids)} already built under {datasets_root()}; pass --overwrite to rebuild"
+        )
+    for did, state in zip(dids, states, strict=True):
+        if state:
+            print(f"{did}: stale, rebuilding it ({state})")
+    return [datasets_root() / did for did in dids]
 
 
 def build(task_id: str, tier: str, phase: str, overwrite: bool = False, episodes: int | None = None) -> Path:
     """Build one full dataset (``episodes`` overrides the card's count, e.g. for tests); return its folder."""
-    target = _refuse_existing(dataset_id(task_id, tier, phase), overwrite)
+    (target,) = _targets(task_id, tier, "full", [phase], overwrite)
     buffers, about = _record(task_id, tier, phase, episodes)
     return _write(task_id, tier, phase, buffers, about, target)
 
@@ -325,7 +355,7 @@ def build_sitting(task_id: str, tier: str, overwrite: bool = False) -> list[Path
     """
     sitting = sitting_config(task_id)
     n = sitting.episodes[tier]
-    targets = [_refuse_existing(dataset_id(task_id, tier, phase, SITTING), overwrite) for phase in PHASES]
+    targets = _targets(task_id, tier, SITTING, PHASES, overwrite)
     # Recorded a dataset at a time: each episode's seed and person are set by its index alone,
     # so this is the sitting's pick k, place k, pick k + 1, ... in another order.
     recorded = {phase: _record(task_id, tier, phase, n + 1) for phase in PHASES}
@@ -392,28 +422,52 @@ def card_of(dataset: Any) -> dict[str, Any]:
     return info if isinstance(info, dict) else {}
 
 
+def build_settings(task_id: str) -> dict[str, Any]:
+    """The card's ``[datasets]`` settings a recording depends on (its sizes aside), as stored in a
+    dataset card's ``build`` (JSON types: lists, not tuples)."""
+    cfg = asdict(config(task_id))
+    return {
+        k: list(v) if isinstance(v, tuple) else v
+        for k, v in cfg.items()
+        if k not in ("phases", "tiers", "episodes")
+    }
+
+
 def check_built_for(dataset: Any, task_id: str, phase: str) -> None:
-    """Raise ``ValueError`` unless ``dataset`` was built for this env version, sub-task and protocol revision."""
-    card = load_card(task_id)
+    """Raise ``ValueError`` unless ``dataset`` was built for this env version and sub-task, at this
+    data version (:data:`DATA_VERSION`) and with the card's ``[datasets]`` settings.
+
+    The protocol revision is not checked: a revision that changes the evaluation only keeps the
+    data (a revision that changes a recording changes the card's settings or the data version).
+    """
     info = card_of(dataset)
     spec = dataset.env_spec
     built_for = None if spec is None else spec.id
     built_phase = None if spec is None else spec.kwargs.get("phase")
-    revision = info.get("protocol_revision")
-    if (built_for, built_phase, revision) != (task_id, phase, card.revision) or info.get("format") != FORMAT:
+    rebuild = f"rebuild it with `hrc-bench datasets build --task {task_id} --overwrite`"
+    if (built_for, built_phase) != (task_id, phase):
         raise ValueError(
-            f"dataset {dataset.id} was built for {built_for} ({built_phase}, protocol revision {revision}), "
-            f"not {task_id} ({phase}, revision {card.revision}); rebuild it with "
-            f"`hrc-bench datasets build --task {task_id} --overwrite`"
+            f"dataset {dataset.id} was built for {built_for} ({built_phase}), not {task_id} ({phase}); {rebuild}"
         )
+    if info.get("format") != FORMAT or info.get("data_version") != DATA_VERSION:
+        raise ValueError(
+            f"dataset {dataset.id} has dataset card format {info.get('format')!r}, data version "
+            f"{info.get('data_version')!r}; this hrc-bench reads {FORMAT!r}, data version {DATA_VERSION}; {rebuild}"
+        )
+    built = {k: v for k, v in dict(info.get("build") or {}).items() if k != "episodes"}
+    wanted = build_settings(task_id)
+    if built != wanted:
+        differ = sorted(k for k in built.keys() | wanted.keys() if built.get(k) != wanted.get(k))
+        said = ", ".join(f"{k} {built.get(k)!r} (the card: {wanted.get(k)!r})" for k in differ)
+        raise ValueError(f"dataset {dataset.id} was built with other [datasets] settings: {said}; {rebuild}")
 
 
 def load(task_id: str, tier: str, phase: str, budget: str = "full") -> Any:
     """The Minari dataset a budget trains a sub-task's tier on (:func:`datasets_of`), checked
-    against the env version and protocol revision.
+    against the env version, the data version and the card's settings (:func:`check_built_for`).
 
-    A missing one raises :class:`DatasetMissingError`, one built for another env version or
-    protocol revision ``ValueError``; both name the command that builds it.
+    A missing one raises :class:`DatasetMissingError`, a stale one ``ValueError``; both name the
+    command that builds it.
     """
     import minari
 
