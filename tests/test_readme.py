@@ -61,6 +61,32 @@ def test_readme_cobot_figures_are_the_results_files():
     assert f"the scripted controller's {tsr('expert_cobot_pick_place')}:" in text
 
 
+def test_readme_cobot_full_figures_are_the_published_files():
+    """The CobotPickPlace paragraph's `full` TSRs at the current revision are the published files'."""
+    text = " ".join(
+        README.read_text(encoding="utf-8").split("### HRC/CobotPickPlace-v0")[1].split("###")[0].split()
+    )
+    files = README.parent / "leaderboards" / "submissions"
+
+    def records(name: str) -> list[dict]:
+        return json.loads((files / f"{name}_mixed_cobot_pick_place_full.json").read_text(encoding="utf-8"))[
+            "records"
+        ]
+
+    def tsr(rows: list[dict], phase: str | None = None, n: int = 3) -> str:
+        return f"{np.mean([r['success'] for r in rows if phase in (None, r['phase'])]):.{n}f}"
+
+    cql = records("cql_sac")
+    assert f"At revision {cql[0]['protocol_revision']}'s test and the `full` budget" in text
+    assert (
+        f"CQL-SAC's TSR is {tsr(cql)} (pick {tsr(cql, 'pick', 2)}, place {tsr(cql, 'place', 2)}, "
+        f"the chain {tsr(cql, 'pick_and_place', 2)})"
+    ) in text
+    assert (
+        f"against SAC offline's {tsr(records('sac'))} and behaviour cloning's {tsr(records('bc'))};" in text
+    )
+
+
 def test_readme_station_assist_figures_are_the_results_files():
     """The StationAssist paragraph's accuracies and closed-loop figures are the published CNN results'.
 
