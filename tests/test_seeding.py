@@ -12,6 +12,7 @@ from hrc_bench.evaluation.seeding import (
     DEMONSTRATOR_STREAM,
     SALTS,
     STATION_HUMAN_STREAM,
+    VALIDATION_SALT,
     derived_seed,
     episode_seed,
     epoch_seed,
@@ -26,6 +27,7 @@ def test_the_derived_seeds_are_the_literal_values_the_published_runs_used() -> N
     assert epoch_seed(None, 0) == epoch_seed(0, 0) == 2968811710 and epoch_seed(3, 5000) == 3424711209
     assert resumed_seed(4, 20000) == 1590153169
     assert derived_seed(2, DEMO_SALT, 7) == 4230405390
+    assert derived_seed(2, VALIDATION_SALT, 7) == 2084517918
 
 
 @pytest.mark.parametrize("words", [(0, 0), (1000, 7), (4, 20_000), (2, 77_000, 3), (2**31 - 1, 2**20)])
@@ -49,6 +51,7 @@ def test_every_salt_is_listed_once_with_its_own_value() -> None:
         "NOISE_STREAM": 0x4E4F4953,
         "JITTER_STREAM": 0x4A495454,
         "DEMO_SALT": 77_000,
+        "VALIDATION_SALT": 78_000,
     }
     assert len(set(SALTS.values())) == len(SALTS)
     assert all(getattr(seeding, name) == value for name, value in SALTS.items())

@@ -138,6 +138,83 @@ def test_a_killed_run_continues_from_its_checkpoint(tmp_path, capsys):
     assert (run_dir / "curve.csv").read_text().count("\n") == 4
 
 
+def test_the_run_keeps_the_model_that_validated_best_and_a_resumed_run_keeps_it_too(tmp_path, monkeypatch):
+    """With validation_every / validation_episodes, every that many steps the model is validated
+    alone, and at the end; the run's model is the best so far (a tie goes to the later one), kept in each
+    checkpoint, so a killed run resumes with it; the last model is kept beside it."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from hrc_bench.teleop_assist import driver as teleop_runs
+
+    card, env_id, _ = teleop_runs.env_id_for(TASK, "reach")
+    hp = {**teleop_runs.hyperparameters(env_id), "validation_every": 300, "validation_episodes": 3}
+    monkeypatch.setattr(teleop_runs, "hyperparameters", lambda *_a, **_k: dict(hp))
+    scores = iter([0.2, 0.6, 0.4, 0.6, 0.5])  # best at 600, tied at 1200 (the later wins)
+    validated: list[int] = []
+
+    def validation(policy, env, seed, episodes):
+        assert (env, seed, episodes) == (env_id, 0, 3)
+        validated.append(1)
+        return next(scores)
+
+    monkeypatch.setattr(teleop_runs, "validation_success", validation)
+
+    class Kill(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 1000:
+                raise KeyboardInterrupt
+            return True
+
+    values = {"steps": 1400, "checkpoint_steps": 400, "episodes_per_condition": 1}
+    run_dir = tmp_path / "seed0"
+    with pytest.raises(KeyboardInterrupt):
+        teleop_runs.train(card, env_id, 0, values, run_dir, progress=False, callback=Kill())
+    ckpt = run_dir / "checkpoint"
+    state = json.loads((ckpt / "progress.json").read_text())
+    # checkpoints at 300 (validation), 400, 600 (validation), 800, 900 (validation); killed before 1000
+    assert state["steps"] == 900 and state["best"] == {"steps": 600, "success": 0.6}
+    assert [v["steps"] for v in state["validation"]] == [300, 600, 900]
+    best_then = teleop_runs.load_model(env_id, ckpt / "best_model.zip", policy=False)
+    assert best_then.num_timesteps == 600
+
+    model, state = teleop_runs.train(card, env_id, 0, values, run_dir, progress=False)
+    assert [v["steps"] for v in state["validation"]] == [300, 600, 900, 1200, 1400]  # and the end
+    assert [v["success"] for v in state["validation"]] == [0.2, 0.6, 0.4, 0.6, 0.5]
+    assert state["best"] == {"steps": 1200, "success": 0.6} and len(validated) == 5
+    assert model.num_timesteps == 1200  # the best model, not the last
+    last = teleop_runs.load_model(env_id, run_dir / "last_model.zip", policy=False)
+    assert last.num_timesteps == 1400
+    rows = (run_dir / "curve.csv").read_text().splitlines()
+    assert rows[0].startswith("steps,wall_time_s,validation_success")
+    assert [r.split(",")[0] for r in rows[1:]] == ["300", "400", "600", "800", "900", "1200", "1400"]
+
+
+def test_validation_is_the_policy_alone_on_its_own_episodes():
+    """validation_success: the share of successes alone in episodes reset from the run's validation
+    seeds, none of them a protocol episode's; the plan needs both keys, positive."""
+    from hrc_bench.evaluation.protocol import episode_seed
+    from hrc_bench.evaluation.seeding import VALIDATION_SALT, derived_seed
+    from hrc_bench.teleop_assist import driver as teleop_runs
+    from hrc_bench.teleop_assist.expert import ScriptedTeleopGuidance
+
+    assert teleop_runs.validation_success(ScriptedTeleopGuidance(), TASK, 0, 4) == 1.0
+
+    class Still:
+        def __call__(self, obs):
+            import numpy as np
+
+            return np.zeros(4, dtype=np.float32)
+
+    assert teleop_runs.validation_success(Still(), TASK, 0, 4) < 1.0  # the ball is rarely under the start
+    card, _, _ = teleop_runs.env_id_for(TASK, "reach")
+    protocol = {episode_seed(e, i) for e in card.eval_seeds for i in range(1000)}
+    assert not protocol & {derived_seed(s, VALIDATION_SALT, i) for s in card.train_seeds for i in range(100)}
+    assert teleop_runs.validation_plan({}) is None
+    assert teleop_runs.validation_plan({"validation_every": 2500, "validation_episodes": 20}) == (2500, 20)
+    with pytest.raises(ValueError, match="validation_every and validation_episodes must both be positive"):
+        teleop_runs.validation_plan({"validation_every": 2500})
+
+
 def test_bad_input_is_one_line_and_exit_2(tmp_path):
     both = run("--references-only", "--train-only", "--out", str(tmp_path))
     assert both.returncode == 2 and "pass one of them" in both.stderr and both.stderr.count("\n") == 1
