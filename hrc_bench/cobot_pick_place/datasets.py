@@ -318,11 +318,7 @@ def _state(task_id: str, did: str, phase: str) -> str | None:
         return None
     import minari
 
-    try:
-        check_built_for(minari.load_dataset(did), task_id, phase)
-    except ValueError as stale:
-        return str(stale).split("; rebuild it with")[0]
-    return ""
+    return stale_reason(minari.load_dataset(did), task_id, phase) or ""
 
 
 def _targets(task_id: str, tier: str, budget: str, phases: Sequence[str], overwrite: bool) -> list[Path]:
@@ -433,9 +429,10 @@ def build_settings(task_id: str) -> dict[str, Any]:
     }
 
 
-def check_built_for(dataset: Any, task_id: str, phase: str) -> None:
-    """Raise ``ValueError`` unless ``dataset`` was built for this env version and sub-task, at this
-    data version (:data:`DATA_VERSION`) and with the card's ``[datasets]`` settings.
+def stale_reason(dataset: Any, task_id: str, phase: str) -> str | None:
+    """Why ``dataset`` is not one this hrc-bench trains ``task_id``'s ``phase`` on (``None``: it is):
+    built for another env version or sub-task, at another data version (:data:`DATA_VERSION`) or
+    with other ``[datasets]`` settings than the card's.
 
     The protocol revision is not checked: a revision that changes the evaluation only keeps the
     data (a revision that changes a recording changes the card's settings or the data version).
@@ -444,22 +441,28 @@ def check_built_for(dataset: Any, task_id: str, phase: str) -> None:
     spec = dataset.env_spec
     built_for = None if spec is None else spec.id
     built_phase = None if spec is None else spec.kwargs.get("phase")
-    rebuild = f"rebuild it with `hrc-bench datasets build --task {task_id} --overwrite`"
     if (built_for, built_phase) != (task_id, phase):
-        raise ValueError(
-            f"dataset {dataset.id} was built for {built_for} ({built_phase}), not {task_id} ({phase}); {rebuild}"
-        )
+        return f"dataset {dataset.id} was built for {built_for} ({built_phase}), not {task_id} ({phase})"
     if info.get("format") != FORMAT or info.get("data_version") != DATA_VERSION:
-        raise ValueError(
+        return (
             f"dataset {dataset.id} has dataset card format {info.get('format')!r}, data version "
-            f"{info.get('data_version')!r}; this hrc-bench reads {FORMAT!r}, data version {DATA_VERSION}; {rebuild}"
+            f"{info.get('data_version')!r}; this hrc-bench reads {FORMAT!r}, data version {DATA_VERSION}"
         )
     built = {k: v for k, v in dict(info.get("build") or {}).items() if k != "episodes"}
     wanted = build_settings(task_id)
     if built != wanted:
         differ = sorted(k for k in built.keys() | wanted.keys() if built.get(k) != wanted.get(k))
         said = ", ".join(f"{k} {built.get(k)!r} (the card: {wanted.get(k)!r})" for k in differ)
-        raise ValueError(f"dataset {dataset.id} was built with other [datasets] settings: {said}; {rebuild}")
+        return f"dataset {dataset.id} was built with other [datasets] settings: {said}"
+    return None
+
+
+def check_built_for(dataset: Any, task_id: str, phase: str) -> None:
+    """Raise ``ValueError`` naming :func:`stale_reason` and the command that rebuilds it, unless
+    ``dataset`` is current for ``task_id``'s ``phase``."""
+    reason = stale_reason(dataset, task_id, phase)
+    if reason is not None:
+        raise ValueError(f"{reason}; rebuild it with `hrc-bench datasets build --task {task_id} --overwrite`")
 
 
 def load(task_id: str, tier: str, phase: str, budget: str = "full") -> Any:

@@ -50,6 +50,8 @@ JITTER_STREAM = 0x4A495454
 """StationAssist datasets' station jitter: ``default_rng([round seed, salt])``."""
 DEMO_SALT = 77_000
 """TeleopAssist DemoTQC's demonstrations: episode ``j`` resets from ``derived_seed(seed, DEMO_SALT, j)``."""
+VALIDATION_SALT = 78_000
+"""TeleopAssist TQC + HER's validation: episode ``i`` resets from ``derived_seed(seed, VALIDATION_SALT, i)``."""
 
 SALTS = {
     "HUMAN_STREAM": HUMAN_STREAM,
@@ -58,5 +60,6 @@ SALTS = {
     "NOISE_STREAM": NOISE_STREAM,
     "JITTER_STREAM": JITTER_STREAM,
     "DEMO_SALT": DEMO_SALT,
+    "VALIDATION_SALT": VALIDATION_SALT,
 }
 """Every salt by name: each value once."""

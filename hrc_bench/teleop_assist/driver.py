@@ -66,7 +66,7 @@ from hrc_bench.evaluation.protocol import (
     results_file,
     sb3_policy,
 )
-from hrc_bench.evaluation.seeding import DEMO_SALT, derived_seed, resumed_seed
+from hrc_bench.evaluation.seeding import DEMO_SALT, VALIDATION_SALT, derived_seed, resumed_seed
 from hrc_bench.io import atomic_write_csv, atomic_write_json
 from hrc_bench.teleop_assist.dtw import training_score
 from hrc_bench.training import run_log
@@ -288,6 +288,32 @@ def make_model(hp: dict[str, Any], env: gym.Env, steps: int, seed: int, demos: i
     )
 
 
+def validation_plan(hp: dict[str, Any]) -> tuple[int, int] | None:
+    """(every, episodes) of the entry's model selection (``validation_every`` env steps,
+    ``validation_episodes``), or ``None`` where it has none (the last model is the run's)."""
+    every, n = int(hp.get("validation_every", 0)), int(hp.get("validation_episodes", 0))
+    if not every and not n:
+        return None
+    if every < 1 or n < 1:
+        raise ValueError(
+            f"validation_every and validation_episodes must both be positive integers, got {every} and {n}"
+        )
+    return every, n
+
+
+def validation_success(policy: Any, env_id: str, seed: int, episodes: int) -> float:
+    """The policy's success alone (``control="agent"``) in the run's validation episodes: episode
+    ``i`` reset from ``derived_seed(seed, VALIDATION_SALT, i)``, the same episodes at every
+    validation, none of the protocol's (no eval seed, no test partner)."""
+    env = gym.make(env_id, control="agent")
+    wins = 0
+    for i in range(episodes):
+        _, _, info, _ = _rollout(env, policy, derived_seed(seed, VALIDATION_SALT, i))
+        wins += bool(info["is_success"])
+    env.close()
+    return wins / episodes
+
+
 def _capture() -> Any:
     """An SB3 logger output that keeps the last values of ``train/`` and ``rollout/``."""
     from stable_baselines3.common.logger import KVWriter
@@ -394,18 +420,35 @@ def train(
         leave=False,
     )
     callbacks = _callbacks(bar, callback)
+    plan = validation_plan(hp)
+    state.setdefault("validation", [])
     while state["steps"] < steps:
         start = time.perf_counter()
         chunk = min(every - state["steps"] % every, steps - state["steps"])
+        if plan is not None:  # a validation point also ends a chunk
+            chunk = min(chunk, plan[0] - state["steps"] % plan[0])
         model.learn(chunk, reset_num_timesteps=False, callback=callbacks, progress_bar=False)
         state["steps"] = int(model.num_timesteps)
-        state["wall_time_s"] += time.perf_counter() - start
+        best = False
+        if plan is not None and state["steps"] % plan[0] == 0:
+            success = validation_success(sb3_policy(model), env_id, seed, plan[1])
+            state["validation"].append({"steps": state["steps"], "success": success})
+            # the best so far; a tie goes to the later (longer-trained) model
+            best = state.get("best") is None or success >= state["best"]["success"]
+            if best:
+                state["best"] = {"steps": state["steps"], "success": success}
+        state["wall_time_s"] += time.perf_counter() - start  # validating is training time
         row = {"steps": state["steps"], "wall_time_s": round(state["wall_time_s"], 3)}
+        if state["validation"] and state["validation"][-1]["steps"] == state["steps"]:
+            row["validation_success"] = state["validation"][-1]["success"]
         state["curve"].append({**row, **{k: round(v, 6) for k, v in sorted(capture.values.items())}})
-        save_checkpoint(model, ckpt, state)
+        save_checkpoint(model, ckpt, state, best=best)
         atomic_write_csv(run_dir / "curve.csv", state["curve"])
         bar.set_postfix(success=f"{capture.values.get('rollout/success_rate', 0.0):.2f}")
     bar.close()
+    if state.get("best") is not None:  # the run's model is the one that validated best
+        model.save(run_dir / "last_model.zip")
+        model = TQC.load(ckpt / "best_model.zip", env=env, device="cpu")
     env.close()
     return model, state
 
@@ -615,6 +658,9 @@ def seed_run(
         "resumed_from": state.get("resumed_from", []),
         "curve": state["curve"],
     }
+    if state.get("best") is not None:  # the model evaluated is the one that validated best
+        summary["validation"] = state["validation"]
+        summary["best"] = state["best"]
     atomic_write_json(done, summary)
     return summary
 

@@ -62,12 +62,16 @@ def commit_checkpoint(
 
 
 def save_checkpoint(
-    model: Any, folder: Path, state: dict[str, Any], state_file: str = "progress.json"
+    model: Any, folder: Path, state: dict[str, Any], state_file: str = "progress.json", best: bool = False
 ) -> None:
-    """An SB3 model's checkpoint: ``model.zip``, ``buffer.pkl`` (its replay buffer), ``state_file``."""
+    """An SB3 model's checkpoint: ``model.zip``, ``buffer.pkl`` (its replay buffer), ``state_file``,
+    and ``best_model.zip``: this model where ``best`` (it validated best so far), else the last
+    checkpoint's (if it has one)."""
 
     def write(new: Path) -> None:
         model.save(new / "model.zip")
         model.save_replay_buffer(new / "buffer.pkl")
+        if best:
+            shutil.copyfile(new / "model.zip", new / "best_model.zip")
 
-    commit_checkpoint(folder, write, state, state_file)
+    commit_checkpoint(folder, write, state, state_file, keep=("best_model.zip",))
