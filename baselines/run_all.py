@@ -103,7 +103,9 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
         letter_seeds, seeds = "0-4", "0-4"
         cost = {"dqfd": 3000, "dqn": 2000, "td3": 30000, "td3_help": 8000, "cnn": 4000, "cql": 8000}
         cost["tqc"] = 2000
-        cost["tqc_pick"] = 5 * 5400  # 25,000 DemoTQC steps at ~5.4 steps/s, and evaluation, per seed
+        cost["tqc_pick"] = (
+            5 * 2000
+        )  # 25,000 DemoTQC steps (five side by side on 2 cores: 64 min each), and evaluation, per seed
     b = ("--budget", budget)
     jobs = [
         Job("letter-data", (cli, "datasets", "build", "--task", LETTER), cost=5),

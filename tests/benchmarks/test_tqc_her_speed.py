@@ -2,13 +2,14 @@
 
 The rl-baselines3-zoo's FetchPickAndPlace entry (3 x 512 nets, 2 critics, batch 1024) and the
 settings ``baselines/hyperparams/tqc_her.toml`` gives ``HRC/TeleopAssistPickPlace-v0`` (DemoTQC:
-3 x 256 nets, 2 critics, batch 512, and the behaviour-cloning term on a batch of 128
+3 x 256 nets, 2 critics, batch 256, and the behaviour-cloning term on a batch of 128
 demonstration transitions) are each timed in the same run, on one torch thread: training steps
 per second (an env step and a gradient step each), after ``learning_starts``, the best of 2 rounds
 taken in turn. The issue's budget (2 hours a seed, 25,000 steps) needs the chosen settings; the
-zoo's would take days. On the 2-core development machine, beside two trainings (2026-12-22), the
-chosen settings made 4.2 to 5.5 times as many steps per second as the zoo's (3.2 to 3.8 against
-0.64 to 0.80). The assertion is a ratio, never an absolute time.
+zoo's would take days. On the 2-core development machine, beside five trainings (2026-12-25), the
+chosen settings made 7.5 to 7.8 times as many steps per second as the zoo's (8.2 to 9.7 against
+1.1 to 1.3; at batch 512, beside two trainings, 4.2 to 5.5 times). The assertion is a ratio, never
+an absolute time.
 """
 
 from __future__ import annotations
