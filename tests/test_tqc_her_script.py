@@ -213,6 +213,8 @@ def test_validation_is_the_policy_alone_on_its_own_episodes():
     assert teleop_runs.validation_plan({"validation_every": 2500, "validation_episodes": 20}) == (2500, 20)
     with pytest.raises(ValueError, match="validation_every and validation_episodes must both be positive"):
         teleop_runs.validation_plan({"validation_every": 2500})
+    with pytest.raises(ValueError, match=r"must both be positive integers, got 2500\.0 and 20"):
+        teleop_runs.validation_plan({"validation_every": 2500.0, "validation_episodes": 20})
 
 
 def test_bad_input_is_one_line_and_exit_2(tmp_path):

@@ -294,10 +294,10 @@ def make_model(hp: dict[str, Any], env: gym.Env, steps: int, seed: int, demos: i
 def validation_plan(hp: dict[str, Any]) -> tuple[int, int] | None:
     """(every, episodes) of the entry's model selection (``validation_every`` env steps,
     ``validation_episodes``), or ``None`` where it has none (the last model is the run's)."""
-    every, n = int(hp.get("validation_every", 0)), int(hp.get("validation_episodes", 0))
+    every, n = hp.get("validation_every", 0), hp.get("validation_episodes", 0)
     if not every and not n:
         return None
-    if every < 1 or n < 1:
+    if not all(isinstance(v, int) and not isinstance(v, bool) for v in (every, n)) or every < 1 or n < 1:
         raise ValueError(
             f"validation_every and validation_episodes must both be positive integers, got {every} and {n}"
         )
