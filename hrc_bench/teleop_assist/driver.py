@@ -452,7 +452,7 @@ def train(
     bar.close()
     if state.get("best") is not None:  # the run's model is the one that validated best
         model.save(run_dir / "last_model.zip")
-        model = TQC.load(ckpt / "best_model.zip", env=env, device="cpu")
+        model = model_class(hp).load(ckpt / "best_model.zip", env=env, device="cpu")
     env.close()
     return model, state
 
