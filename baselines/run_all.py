@@ -106,6 +106,7 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
         cost["tqc_pick"] = (
             5 * 2000
         )  # 25,000 DemoTQC steps (five side by side on 2 cores: 64 min each), and evaluation, per seed
+        cost["tqc_plain"] = 5 * 2000  # plain TQC + HER at the same entry and steps, no demonstrations
     b = ("--budget", budget)
     jobs = [
         Job("letter-data", (cli, "datasets", "build", "--task", LETTER), cost=5),
@@ -190,6 +191,15 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
             cost=cost["tqc_pick"],
         )
     )
+    if budget == "full":  # plain TQC + HER: what the demonstrations bring (its rows beside DemoTQC's)
+        jobs.append(
+            Job(
+                "tqc-her-plain-pick-teleop",
+                script("tqc_her", "--task", TELEOP, "--mode", "pick_and_place", "--algo", "tqc_her_plain",
+                       "--seeds", seeds, *b),
+                cost=cost["tqc_plain"],
+            )
+        )  # fmt: skip
     # Every task's table holds its reference policies (random and scripted), smoke included.
     jobs.append(Job("anchors-cobot", script("anchors", "--task", COBOT), cost=55))
     if budget == "full":
@@ -268,6 +278,7 @@ def sitting_plan(out: str, publish: bool) -> list[Job]:
         Job("anchors-cobot", (py, "baselines/anchors.py", "--task", COBOT, *o), cost=60),
         Job("tqc-her-teleop", script("tqc_her", "--task", TELEOP, "--mode", "reach", "--seeds", "0-4"), cost=1100),
         Job("tqc-her-pick-teleop", script("tqc_her", "--task", TELEOP, "--mode", "pick_and_place", "--seeds", "0-4"), cost=5 * 4000),
+        Job("tqc-her-plain-pick-teleop", script("tqc_her", "--task", TELEOP, "--mode", "pick_and_place", "--algo", "tqc_her_plain", "--seeds", "0-4"), cost=5 * 4000),
         compare("compare-letter", "dqfd_letter_assembly", "dqn_letter_assembly", ("dqfd-letter", "dqn-letter")),
         compare("compare-warehouse", "td3_help_warehouse_collect", "td3_no_help_warehouse_collect", ("td3-help-warehouse",)),
         compare("compare-cobot", "cql_sac_mixed_cobot_pick_place", "sac_mixed_cobot_pick_place", ("cql-sac-cobot", "sac-cobot")),

@@ -57,7 +57,8 @@ def test_the_sitting_plan_trains_every_method_on_the_tiers_data_and_compares_the
     trained = [j for j in trained if "--reference" not in j.argv]
     assert all(j.argv[j.argv.index("--budget") + 1] == "sitting" for j in trained)
     assert {"dqfd-letter", "dqn-letter", "td3-warehouse", "td3-help-warehouse", "cnn-sitting-station",
-            "cql-sac-cobot", "sac-cobot", "bc-cobot", "tqc-her-teleop"} <= set(by_name)  # fmt: skip
+            "cql-sac-cobot", "sac-cobot", "bc-cobot", "tqc-her-teleop", "tqc-her-pick-teleop",
+            "tqc-her-plain-pick-teleop"} <= set(by_name)  # fmt: skip
     for name in ("station-data", "cobot-data"):  # the sitting's own recordings
         argv = by_name[name].argv
         assert argv[argv.index("--budget") + 1] == "sitting"
@@ -65,6 +66,24 @@ def test_the_sitting_plan_trains_every_method_on_the_tiers_data_and_compares_the
     assert set(compare.after) == {"dqfd-letter", "dqn-letter"}
     assert compare.argv[2:4] == ("runs/x/submissions/dqfd_letter_assembly_sitting.json",
                                  "runs/x/submissions/dqn_letter_assembly_sitting.json")  # fmt: skip
+
+
+@pytest.mark.parametrize("budget", ["smoke", "sitting", "full"])
+def test_pick_and_place_trains_plain_tqc_her_beside_demotqc_where_its_rows_are_published(budget):
+    run_all = _run_all()
+    jobs = {j.name: j for j in run_all.plan(budget, "runs/x", publish=False)}
+    plain = [j for j in jobs.values() if "tqc_her_plain" in j.argv]
+    if budget == "smoke":  # smoke checks the pipeline: DemoTQC's only
+        assert not plain
+        return
+    assert {j.name for j in plain} == {f"tqc-her-plain-pick-teleop-s{k}" for k in range(5)} | {
+        "tqc-her-plain-pick-teleop"
+    }
+    merge = jobs["tqc-her-plain-pick-teleop"].argv
+    assert merge[merge.index("--mode") + 1] == "pick_and_place"
+    assert merge[merge.index("--algo") + 1] == "tqc_her_plain"
+    assert merge[merge.index("--budget") + 1] == budget
+    assert all("--train-only" in jobs[f"tqc-her-plain-pick-teleop-s{k}"].argv for k in range(5))
 
 
 def test_only_runs_the_named_jobs_and_what_they_need():
