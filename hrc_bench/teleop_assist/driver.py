@@ -790,9 +790,9 @@ def train_and_evaluate(
         if publish:
             atomic_write_json(Path("leaderboards") / "submissions" / name, results)
         ok = [r["operation_time"] for r in records if r["success"]]
+        timing = f"operation time of successes {np.mean(ok):.1f} s" if ok else "no success to time"
         print(
-            f"{env_id} [{budget}] {mode:<11}: success {_rate(records, 'success'):.1%}, operation time of "
-            f"successes {np.mean(ok) if ok else float('nan'):.1f} s, agent weight "
+            f"{env_id} [{budget}] {mode:<11}: success {_rate(records, 'success'):.1%}, {timing}, agent weight "
             f"{_rate(records, 'mean_agent_weight'):.2f} ({len(records)} episodes)"
         )
     return paths
