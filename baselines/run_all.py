@@ -278,7 +278,7 @@ def sitting_plan(out: str, publish: bool) -> list[Job]:
         Job("anchors-cobot", (py, "baselines/anchors.py", "--task", COBOT, *o), cost=60),
         Job("tqc-her-teleop", script("tqc_her", "--task", TELEOP, "--mode", "reach", "--seeds", "0-4"), cost=1100),
         Job("tqc-her-pick-teleop", script("tqc_her", "--task", TELEOP, "--mode", "pick_and_place", "--seeds", "0-4"), cost=5 * 4000),
-        Job("tqc-her-plain-pick-teleop", script("tqc_her", "--task", TELEOP, "--mode", "pick_and_place", "--algo", "tqc_her_plain", "--seeds", "0-4"), cost=5 * 4000),
+        Job("tqc-her-plain-pick-teleop", script("tqc_her", "--task", TELEOP, "--mode", "pick_and_place", "--algo", "tqc_her_plain", "--seeds", "0-4"), cost=5 * 1500),  # measured: 50 min a seed, five on 2 cores, with its evaluation
         compare("compare-letter", "dqfd_letter_assembly", "dqn_letter_assembly", ("dqfd-letter", "dqn-letter")),
         compare("compare-warehouse", "td3_help_warehouse_collect", "td3_no_help_warehouse_collect", ("td3-help-warehouse",)),
         compare("compare-cobot", "cql_sac_mixed_cobot_pick_place", "sac_mixed_cobot_pick_place", ("cql-sac-cobot", "sac-cobot")),
