@@ -72,6 +72,12 @@ class Variant:
     test_humans: tuple[str, ...] | None = None
     normalization: dict[str, Any] | None = None
     """``[variants.normalization]``: this variant's anchors (``None``: the task's)."""
+    revision: int | None = None
+    """``[[variants]] revision``: this variant's protocol revision (``None``: the card's), for a card
+    whose evaluation changed for its main id only (TeleopAssist's reach, revision 2, beside its
+    pick-and-place at 1): the variant's records and results stay valid."""
+    reset_options: dict[str, Any] | None = None
+    """``[variants.protocol] reset_options``: this variant's (``None``: the card's ``[protocol]``'s)."""
 
 
 @dataclass(frozen=True)
@@ -244,6 +250,25 @@ def _suite_entries(table: Any, where: str) -> dict[str, str]:
     return dict(entries)
 
 
+def _variant_revision(v: dict[str, Any], where: str) -> int | None:
+    if "revision" not in v:
+        return None
+    r = v["revision"]
+    if not isinstance(r, int) or isinstance(r, bool) or r < 1:
+        raise CardError(f"{where}: revision must be a positive integer, got {r!r}")
+    return r
+
+
+def _variant_reset_options(v: dict[str, Any], condition: str, where: str) -> dict[str, Any] | None:
+    vp = v.get("protocol", {})
+    if not isinstance(vp, dict) or set(vp) - {"reset_options"}:
+        got = sorted(vp) if isinstance(vp, dict) else vp
+        raise CardError(f"{where}: [variants.protocol] may set only reset_options, got {got!r}")
+    if "reset_options" not in vp:
+        return None
+    return _reset_options(vp["reset_options"], condition, f"{where} [variants.protocol] reset_options")
+
+
 def _reset_options(table: Any, condition: str, where: str) -> dict[str, Any]:
     if not isinstance(table, dict) or not all(
         isinstance(k, str) and k and isinstance(v, str | int | float) for k, v in table.items()
@@ -351,6 +376,8 @@ def parse_card(data: dict[str, Any], path: str = "<card>") -> TaskCard:
                 _str_list(vh, "train", f"{vw} humans") if "train" in vh else None,
                 _str_list(vh, "test", f"{vw} humans") if "test" in vh else None,
                 dict(_get(v, "normalization", dict, vw)) if "normalization" in v else None,
+                _variant_revision(v, vw),
+                _variant_reset_options(v, protocol.get("condition", "product"), vw),
             )
         )
     where_p = f"{path} [protocol]"
@@ -491,12 +518,19 @@ def all_cards() -> dict[str, TaskCard]:
 
 
 def load_card(task_id: str) -> TaskCard:
-    """The task card of a task id (a variant id gives its parent task's card)."""
+    """The task card of a task id (a variant id gives its parent task's card, as that variant is
+    evaluated: its own ``revision`` and ``reset_options`` where it sets them; ``id`` stays the parent's)."""
     cards = all_cards()
     if task_id in cards:
         return cards[task_id]
     for card in cards.values():
-        if any(v.id == task_id for v in card.variants):
-            return card
+        for v in card.variants:
+            if v.id == task_id:
+                changes: dict[str, Any] = {}
+                if v.revision is not None:
+                    changes["revision"] = v.revision
+                if v.reset_options is not None:
+                    changes["reset_options"] = v.reset_options
+                return replace(card, **changes) if changes else card
     known = sorted(cards) + sorted(v.id for c in cards.values() for v in c.variants)
     raise CardError(f"unknown task {task_id!r}; known tasks: {', '.join(known)}")

@@ -88,6 +88,28 @@ def test_warehouse_collect_protocol_numbers():
             lambda d: d["protocol"].update(reset_options={"product": "X"}),
             r"reset_options must not set 'product', the condition the protocol varies",
         ),
+        (
+            lambda d: d.update(variants=[{"id": "HRC/Other-v0", "kwargs": {}, "revision": 0}]),
+            r"\[\[variants\]\] #0: revision must be a positive integer, got 0",
+        ),
+        (
+            lambda d: d.update(variants=[{"id": "HRC/Other-v0", "kwargs": {}, "revision": True}]),
+            r"revision must be a positive integer, got True",
+        ),
+        (
+            lambda d: d.update(
+                variants=[{"id": "HRC/Other-v0", "kwargs": {}, "protocol": {"eval_seeds": [7]}}]
+            ),
+            r"\[variants.protocol\] may set only reset_options, got \['eval_seeds'\]",
+        ),
+        (
+            lambda d: d.update(
+                variants=[
+                    {"id": "HRC/Other-v0", "kwargs": {}, "protocol": {"reset_options": {"product": "X"}}}
+                ]
+            ),
+            r"reset_options must not set 'product'",
+        ),
     ],
 )
 def test_malformed_card_clear_error(edit, match):
@@ -178,3 +200,15 @@ def test_a_tier_may_evaluate_fewer_seeds_and_episodes_than_the_protocol():
     for card in (station, cobot):
         for budget in ("sitting", "full", "none"):
             assert card.evaluated_at(budget) == card
+
+
+def test_a_variant_is_evaluated_under_its_own_revision_and_reset_options():
+    """TeleopAssist's revision 2 changed reach's test only: pick-and-place keeps revision 1, no options."""
+    reach, pick = load_card("HRC/TeleopAssist-v0"), load_card("HRC/TeleopAssistPickPlace-v0")
+    assert reach.revision == 2 and reach.episode_options(None) == {"ball": "raised"}
+    assert pick.revision == 1 and pick.reset_options == {} and pick.episode_options(None) is None
+    assert pick.id == reach.id and pick.path == reach.path  # the same card, as the variant is evaluated
+    data = card_data()
+    data["variants"] = [{"id": "HRC/Other-v0", "kwargs": {}}]
+    card = parse_card(data, "card.toml")
+    assert card.variants[0].revision is None and card.variants[0].reset_options is None  # the card's

@@ -167,6 +167,46 @@ def test_starting_state():
     assert obs["desired_goal"][2] == pytest.approx(ta.BALL_RADIUS)
 
 
+def test_raised_balls_are_held_up_between_the_success_distances_and_only_in_reach():
+    """Revision 2's final test: the same x, y as on the table, the height uniform in 7 to 15 cm."""
+    env = gym.make(TASK, control="agent")
+    heights = []
+    for seed in range(200):
+        table, _ = env.reset(seed=seed)
+        raised, _ = env.reset(seed=seed, options={"ball": "raised"})
+        assert np.array_equal(table["desired_goal"][:2], raised["desired_goal"][:2])
+        assert table["desired_goal"][2] == pytest.approx(ta.BALL_RADIUS)
+        assert np.array_equal(raised["observation"][3:6], raised["desired_goal"])
+        heights.append(float(raised["desired_goal"][2]))
+        again, _ = env.reset(seed=seed, options={"ball": "raised"})
+        assert np.array_equal(again["desired_goal"], raised["desired_goal"])
+    low, high = ta.BALL_RADIUS + ta.THRESHOLD, ta.START[2] - ta.THRESHOLD
+    assert (low, high) == pytest.approx((0.07, 0.15)) and ta.BALL_HEIGHTS["raised"] == (low, high)
+    assert low <= min(heights) and max(heights) <= high
+    # uniform: each quarter of the range holds about a quarter of the balls (binomial sd ~6 of 200)
+    quarters = np.histogram(heights, bins=4, range=(low, high))[0]
+    assert quarters.min() >= 25, quarters
+    assert env.reset(seed=3, options={"ball": "table"})[0]["desired_goal"][2] == pytest.approx(ta.BALL_RADIUS)
+    for bad, message in [
+        ({"ball": "floating"}, r"option ball must be one of 'table', 'raised', got 'floating'"),
+        ({"ball": 1}, r"option ball must be one of 'table', 'raised', got 1"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            env.reset(seed=0, options=bad)
+    with pytest.raises(ValueError, match=r"unknown reset options \['ball'\]; the env takes none"):
+        gym.make(PICK).reset(seed=0, options={"ball": "raised"})
+
+
+def test_the_scripted_guidance_reaches_every_raised_ball():
+    card = load_card(TASK)
+    env = gym.make(TASK, control="agent")
+    expert = builtin_policy("expert", env)
+    options = card.episode_options(None)
+    assert options == {"ball": "raised"}
+    episodes = [run_episode(env, expert, seed=episode_seed(1000, i), options=options) for i in range(20)]
+    assert all(ep.info["is_success"] for ep in episodes)
+
+
 def test_time_limits_and_success_termination():
     for env_id, steps in ((TASK, 130), (PICK, 300)):
         env = gym.make(env_id, control="human", human="lost-novice")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from hrc_bench.cards import load_card
 from hrc_bench.leaderboard.tables import build_leaderboard
 from hrc_bench.results.schema import load_results
 
@@ -81,6 +82,37 @@ def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_
     assert times["seeds"]["0"]["status"] == "reused" and times["train_time_this_attempt_s"] == 0.0
     assert times["train_time_total_s"] == agent.meta["wall_time_s"]
     assert len([line for line in second.stdout.splitlines() if "[smoke]" in line]) == len(STEMS)
+
+    # A seed and references finished under an older protocol revision: tested again from the
+    # saved model, not retrained; every results file is of the card's revision.
+    card = load_card(TASK)
+    done = run_dir / "eval.json"
+    summary = json.loads(done.read_text())
+    stale = {
+        m: [{**r, "protocol_revision": card.revision - 1} for r in rs] for m, rs in summary["records"].items()
+    }
+    done.write_text(json.dumps({**summary, "records": stale}))
+    ref = base / "references" / "human.json"
+    ref.write_text(
+        json.dumps([{**r, "protocol_revision": card.revision - 1} for r in json.loads(ref.read_text())])
+    )
+    third = run(*args, "--no-progress")
+    assert third.returncode == 0, third.stderr
+    assert (
+        f"tqc_her seed 0: its final test re-run under protocol revision {card.revision} (was {card.revision - 1})"
+        in third.stderr
+    )
+    assert f"human: its records are of protocol revision {card.revision - 1}" in third.stderr
+    again = json.loads(done.read_text())
+    assert again["records"] == summary["records"]  # the same model and protocol: the same episodes
+    assert [r["to_revision"] for r in again["reevaluated"]] == [card.revision]
+    assert (
+        json.loads(ref.read_text())
+        == json.loads((submissions / "human_teleop_assist_smoke.json").read_text())["records"]
+    )
+    for stem in STEMS:
+        records = load_results(submissions / f"{stem}_teleop_assist_smoke.json").records
+        assert {r["protocol_revision"] for r in records} == {card.revision}
 
 
 def test_references_only_trains_nothing_and_writes_the_reference_modes(tmp_path):

@@ -341,6 +341,10 @@ def _protocol(card: TaskCard) -> str:
         rows.append([f"`{card.condition}` (reset option)", _codes(conditions) + ", each equally often"])
     for key, value in card.reset_options.items():
         rows.append([f"`{key}` (reset option)", f"`{value!r}` in every episode"])
+    for v in card.variants:  # a variant evaluated under its own revision or reset options
+        if v.reset_options is not None and v.reset_options != card.reset_options:
+            given = ", ".join(f"`{k} = {x!r}`" for k, x in v.reset_options.items()) or "none"
+            rows.append([f"reset options, `{v.id}`", f"{given} in every episode"])
     rows += [
         ["episodes", f"{per}: {n_episodes} in all"],
         ["primary metric", f"`{card.primary_metric}` (max {card.primary_max:g})"],
@@ -404,7 +408,14 @@ def task_page(card: TaskCard, root: Path = ROOT, assets: Pages | None = None) ->
     env_cls = env_class(card)
     ids = [card.id, *(v.id for v in card.variants)]
     facts = [
-        ["task card", f"`{_card_path(card)}` (protocol revision {card.revision})"],
+        [
+            "task card",
+            f"`{_card_path(card)}` (protocol revision {card.revision}"
+            + "".join(
+                f"; `{v.id}` {v.revision}" for v in card.variants if v.revision not in (None, card.revision)
+            )
+            + ")",
+        ],
         ["entry point", f"`{card.entry_point}`"],
     ]
     if card.vector_entry_point:

@@ -471,11 +471,13 @@ def load_model(env_id: str, path: str | Path, policy: bool = True, algo: str = A
 
 
 # -- evaluation ----------------------------------------------------------------------------------
-def _rollout(env: gym.Env, policy: Any, seed: int) -> tuple[float, int, dict[str, Any], dict[str, Any]]:
-    """One episode: return, length, last info, and per-step series (weights, operator, fused)."""
+def _rollout(
+    env: gym.Env, policy: Any, seed: int, options: dict[str, Any] | None = None
+) -> tuple[float, int, dict[str, Any], dict[str, Any]]:
+    """One episode (reset with ``options``): return, length, last info, and per-step series (weights, operator, fused)."""
     if hasattr(policy, "reset"):
         policy.reset(seed)
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options=options)
     ret, length = 0.0, 0
     weights: list[float] = []
     operator: list[list[float]] = []
@@ -501,17 +503,22 @@ def _rollout(env: gym.Env, policy: Any, seed: int) -> tuple[float, int, dict[str
 
 
 def guidance_trajectory(
-    env_id: str, seed: int, guidance: Any = None, env: gym.Env | None = None
+    env_id: str,
+    seed: int,
+    guidance: Any = None,
+    env: gym.Env | None = None,
+    options: dict[str, Any] | None = None,
 ) -> np.ndarray:
     """The agent's guidance from reset seed ``seed``: its commands alone (``control="agent"``), from the start.
 
-    ``guidance``: a policy ``obs -> action``; default the scripted expert guidance.
+    ``guidance``: a policy ``obs -> action``; default the scripted expert guidance. ``options``: the
+    episode's reset options (the card's ``reset_options``, as the episode it scores had).
     """
     from hrc_bench.teleop_assist.expert import ScriptedTeleopGuidance
 
     own = env is None
     env = gym.make(env_id, control="agent") if env is None else env
-    _, _, _, series = _rollout(env, ScriptedTeleopGuidance() if guidance is None else guidance, seed)
+    _, _, _, series = _rollout(env, ScriptedTeleopGuidance() if guidance is None else guidance, seed, options)
     if own:
         env.close()
     return np.asarray(series["fused"], dtype=np.float64)
@@ -543,12 +550,15 @@ def evaluate_mode(
     for ep in tqdm(plan, desc=f"evaluate {policy_id} ({control})", disable=not progress, unit="ep"):
         if ep.human not in envs:
             envs[ep.human] = gym.make(env_id, control=control, human=ep.human)
-        ret, length, info, series = _rollout(envs[ep.human], policy, ep.reset_seed)
+        options = card.episode_options(ep.product)
+        ret, length, info, series = _rollout(envs[ep.human], policy, ep.reset_seed, options)
         dtw = None
         if series["operator"]:
             if ep.reset_seed not in cache:
                 guide_env = guide_env or gym.make(env_id, control="agent")
-                cache[ep.reset_seed] = guidance_trajectory(env_id, ep.reset_seed, env=guide_env)
+                cache[ep.reset_seed] = guidance_trajectory(
+                    env_id, ep.reset_seed, env=guide_env, options=options
+                )
             dtw = round(training_score([START, *series["operator"]], cache[ep.reset_seed]), 6)
         records.append(
             episode_record(card, env_id, ep, policy_id, train_seed, ret, length, info["is_success"])
@@ -617,9 +627,30 @@ def seed_run(
 
     label = f"{algo} seed {seed}"
     done = run_dir / "eval.json"
+    n = values["episodes_per_condition"]
     if done.exists():
         run_log.reused(label, done)
-        return dict(json.loads(done.read_text()))
+        summary = json.loads(done.read_text())
+        was = run_log.stale_revisions([r for m in summary["records"].values() for r in m], card.revision)
+        if was:  # the card's evaluation changed since: tested again from the saved model, not retrained
+            policy = load_model(env_id, run_dir / "model.zip", algo=algo)
+            summary["records"] = {
+                mode: evaluate_mode(
+                    policy,
+                    card,
+                    env_id,
+                    mode,
+                    policy_id=algo,
+                    train_seed=seed,
+                    episodes_per_condition=n,
+                    progress=progress,
+                    guidance_cache=guidance_cache,
+                )
+                for mode in ("human_agent", "agent")
+            }
+            run_log.retested(label, summary, was, card.revision, git_commit())
+            atomic_write_json(done, summary)
+        return dict(summary)
     if (run_dir / "model.zip").exists() and not (run_dir / "checkpoint").exists():
         model = load_model(
             env_id, run_dir / "model.zip", policy=False, algo=algo
@@ -639,7 +670,6 @@ def seed_run(
         atomic_write_json(run_dir / "train.json", state)
         shutil.rmtree(run_dir / "checkpoint", ignore_errors=True)
     policy = sb3_policy(model)
-    n = values["episodes_per_condition"]
     records = {
         mode: evaluate_mode(
             policy,
@@ -685,7 +715,13 @@ def reference_run(
 
     path = folder / f"{mode}.json"
     if path.exists():
-        return list(json.loads(path.read_text()))
+        kept = list(json.loads(path.read_text()))
+        was = run_log.stale_revisions(kept, card.revision)
+        if not was:
+            return kept
+        run_log.say(
+            f"{mode}: its records are of protocol revision {', '.join(was)}; evaluating again under {card.revision}"
+        )
     if mode == "random":
         policy: Any = RandomPolicy(gym.make(env_id).action_space)
         control, policy_id = "human_agent", "builtin:random"

@@ -51,6 +51,15 @@ THRESHOLD = 0.05
 START = (0.0, 0.0, 0.20)
 """The grip point's start: 20 cm above the table, over the workspace's centre (task frame, m)."""
 BALL_RADIUS = 0.02
+BALL_HEIGHTS = {
+    "table": (BALL_RADIUS, BALL_RADIUS),
+    "raised": (BALL_RADIUS + THRESHOLD, START[2] - THRESHOLD),
+}
+"""Reach: the ball centre's height range (m) by the reset option ``ball``. ``"table"`` (the default,
+the study's and every training episode's): resting on the table. ``"raised"`` (the task card's
+final test from revision 2): held up, uniform from the success distance above the resting height
+(so no raised ball is within reach of a point that touches a resting one straight above it) to
+the success distance below the gripper's start (so no episode starts in reach of it vertically)."""
 MAX_STEP = 0.025
 """Metres per step of agent action 1, per axis (0.25 m/s)."""
 LIFT_CLEARANCE = 0.01
@@ -177,9 +186,12 @@ class TeleopAssistEnv(FetchView, gym.Env):
 
     ## Starting State
     The arm settled with the grip point at ``START``, gripper closed (reach) or open. Reach:
-    the ball uniform on the table in the workspace (x, y in +-0.15 m). Pick-and-place: the
-    cube resting on the table (axis-aligned) with x, y uniform in +-0.12 m, the target with x,
-    y uniform in +-0.15 m and height 0.085 to 0.17 m.
+    the ball uniform on the table in the workspace (x, y in +-0.15 m).
+    ``reset(options={"ball": "raised"})`` (reach only; the task card's final test from revision
+    2): the ball held up in the air instead, its centre's height uniform in 7 to 15 cm
+    (:data:`BALL_HEIGHTS`), x and y as on the table; the default ``"table"`` is the study's.
+    Pick-and-place: the cube resting on the table (axis-aligned) with x, y uniform in +-0.12 m,
+    the target with x, y uniform in +-0.15 m and height 0.085 to 0.17 m; it takes no reset options.
 
     ## Episode End
     Terminated with ``info["is_success"]`` on success (``terminate_on_success=False``
@@ -377,7 +389,12 @@ class TeleopAssistEnv(FetchView, gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        check_reset_options(options, ())
+        options = check_reset_options(options, ("ball",) if self._reach else ())
+        ball = options.get("ball", "table")
+        if not isinstance(ball, str) or ball not in BALL_HEIGHTS:
+            raise ValueError(
+                f"option ball must be one of {', '.join(map(repr, BALL_HEIGHTS))}, got {short_repr(ball)}"
+            )
         super().reset(seed=seed)
         m, d, rng = self._m, self._d, self.np_random
         mujoco.mj_resetData(m, d)
@@ -385,7 +402,8 @@ class TeleopAssistEnv(FetchView, gym.Env):
         self._reset_episode_state()
         if self._reach:
             bx, by = (float(v) for v in rng.uniform(-0.15, 0.15, 2))
-            goal = (bx, by, BALL_RADIUS)
+            low, high = BALL_HEIGHTS[ball]
+            goal = (bx, by, BALL_RADIUS if low == high else float(rng.uniform(low, high)))
         else:
             cx, cy = (float(v) for v in rng.uniform(-0.12, 0.12, 2))
             tx, ty = (float(v) for v in rng.uniform(-0.15, 0.15, 2))
