@@ -168,6 +168,19 @@ class TaskCard:
                 return v.train_humans or self.train_humans, v.test_humans or self.test_humans
         return self.train_humans, self.test_humans
 
+    def for_id(self, env_id: str | None) -> TaskCard:
+        """The card as ``env_id`` is evaluated: a variant's own ``revision`` and ``reset_options``
+        where it sets them (``id`` stays the card's); the card itself for its main id or ``None``."""
+        for v in self.variants:
+            if v.id == env_id:
+                changes: dict[str, Any] = {}
+                if v.revision is not None and v.revision != self.revision:
+                    changes["revision"] = v.revision
+                if v.reset_options is not None and v.reset_options != self.reset_options:
+                    changes["reset_options"] = v.reset_options
+                return replace(self, **changes) if changes else self
+        return self
+
     def normalization_for(self, env_id: str | None = None) -> dict[str, Any]:
         """The normalization anchors of the task or of one of its variants (its own, if it has any)."""
         for v in self.variants:
@@ -524,13 +537,7 @@ def load_card(task_id: str) -> TaskCard:
     if task_id in cards:
         return cards[task_id]
     for card in cards.values():
-        for v in card.variants:
-            if v.id == task_id:
-                changes: dict[str, Any] = {}
-                if v.revision is not None:
-                    changes["revision"] = v.revision
-                if v.reset_options is not None:
-                    changes["reset_options"] = v.reset_options
-                return replace(card, **changes) if changes else card
+        if any(v.id == task_id for v in card.variants):
+            return card.for_id(task_id)
     known = sorted(cards) + sorted(v.id for c in cards.values() for v in c.variants)
     raise CardError(f"unknown task {task_id!r}; known tasks: {', '.join(known)}")

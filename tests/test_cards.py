@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from pathlib import Path
 
@@ -208,6 +209,20 @@ def test_a_variant_is_evaluated_under_its_own_revision_and_reset_options():
     assert reach.revision == 2 and reach.episode_options(None) == {"ball": "raised"}
     assert pick.revision == 1 and pick.reset_options == {} and pick.episode_options(None) is None
     assert pick.id == reach.id and pick.path == reach.path  # the same card, as the variant is evaluated
+    assert reach.for_id("HRC/TeleopAssistPickPlace-v0") == pick and reach.for_id(reach.id) is reach
+    from hrc_bench.evaluation.policies import builtin_policy
+    from hrc_bench.evaluation.protocol import evaluate
+    from hrc_bench.teleop_assist.driver import env_id_for
+
+    card, env_id, _ = env_id_for("HRC/TeleopAssist-v0", "pick_and_place")  # the script's --mode
+    assert (
+        env_id == "HRC/TeleopAssistPickPlace-v0" and card.revision == 1 and card.episode_options(None) is None
+    )
+    # The main card evaluating the variant stamps the variant's revision and resets without options.
+    one = dataclasses.replace(reach, episodes_per_product=1, eval_seeds=(1000,), test_humans=("lost-novice",))
+    env = gym.make("HRC/TeleopAssistPickPlace-v0")
+    records = evaluate(builtin_policy("random", env), one, policy_id="builtin:random", env_id=env.spec.id)
+    assert [r["protocol_revision"] for r in records] == [1]
     data = card_data()
     data["variants"] = [{"id": "HRC/Other-v0", "kwargs": {}}]
     card = parse_card(data, "card.toml")

@@ -181,6 +181,7 @@ def evaluate(
     """
     card = load_card(card) if isinstance(card, str) else card
     env_id = env_id or card.id
+    card = card.for_id(env_id)  # a variant's own revision and reset options
     probe = gym.make(env_id)
     # A variant may have its own products.
     products = getattr(probe.unwrapped, card.condition + "s", None) if card.conditions is None else None

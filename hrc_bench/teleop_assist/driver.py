@@ -127,12 +127,13 @@ def env_id_for(task: str, teleop_task: str | None) -> tuple[TaskCard, str, str]:
     if task not in ids or card.human_kind != "teleop_partner":
         raise CardError(f"{task!r} is not a TeleopAssist task; TQC + HER runs on {', '.join(ids)}")
     if teleop_task is None:
-        return card, task, ids[task]
+        return card.for_id(task), task, ids[task]
     if teleop_task not in TELEOP_TASKS:
         raise ValueError(f"--mode must be one of {', '.join(TELEOP_TASKS)}, got {teleop_task!r}")
     if task != card.id and ids[task] != teleop_task:
         raise ValueError(f"{task} is the {ids[task]} task; --mode {teleop_task} is {card.id}'s")
-    return card, next(i for i, t in ids.items() if t == teleop_task), teleop_task
+    env_id = next(i for i, t in ids.items() if t == teleop_task)
+    return card.for_id(env_id), env_id, teleop_task  # the card as that id is evaluated (its revision)
 
 
 def resolve_budget(
@@ -539,6 +540,7 @@ def evaluate_mode(
     """The protocol's episodes of ``policy`` under ``control``; one flat record per episode (see module)."""
     from tqdm.auto import tqdm
 
+    card = card.for_id(env_id)  # a variant's own revision and reset options
     plan_card = card
     if episodes_per_condition is not None:
         plan_card = dataclasses.replace(card, episodes_per_product=episodes_per_condition)
