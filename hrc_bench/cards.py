@@ -117,8 +117,11 @@ class TaskCard:
     """``[task] datasets``: the ``"module:callable"`` behind ``hrc-bench datasets build|verify``, called
     as ``(action, task_id, tier, overwrite, budget)``; ``None``: the task ships no datasets."""
     model_policy: str | None = None
-    """``[task] model_policy``: the ``"module:callable"`` that loads a task's own saved network (a
-    ``.pt`` file) as a policy for ``hrc-bench evaluate --policy``; ``None``: SB3 ``.zip`` models only."""
+    """``[task] model_policy``: the ``"module:callable"`` that loads a task's own saved model as a
+    policy for ``hrc-bench evaluate --policy``: StationAssist's CNN (a ``.pt`` file), TeleopAssist's
+    TQC + HER (a ``.zip`` that SB3 loads only with its class and an env; ``--algo`` still names
+    another SB3 class); ``None``: SB3 ``.zip`` models by ``--algo`` only. It raises ``ValueError``
+    (one line) for a file it does not load."""
     training_column: str | None = None
     """``[task] training_column``: the ``"module:name"`` of the task's
     :class:`~hrc_bench.leaderboard.tables.TrainingColumn` (the leaderboard's training-time column);

@@ -99,6 +99,16 @@ def load_policy(spec: str, env: Any, algo: str | None) -> Any:
     if spec.endswith(".zip"):
         if not Path(spec).is_file():
             raise UsageError(f"--policy {spec}: no such model file")
+        if algo is None:  # a task whose models need its own loader (TeleopAssist's TQC + HER)
+            from hrc_bench.cards import load_card
+            from hrc_bench.registration import load_callable
+
+            card = load_card(env.spec.id)
+            if card.model_policy:
+                try:
+                    return load_callable(card.model_policy)(spec)
+                except ValueError as e:
+                    raise UsageError(f"--policy {spec}: {e}") from None
         import torch
 
         from hrc_bench.algos import model_class
@@ -117,6 +127,20 @@ def load_policy(spec: str, env: Any, algo: str | None) -> Any:
     raise UsageError(
         f"--policy must be builtin:random|builtin:expert, a model .zip, or module:callable; got {spec!r}"
     )
+
+
+def _method_name(spec: str, limit: int = 80) -> str:
+    """The default ``--method``: the policy as given, or for a long path its last parts that fit
+    the results file's ``meta.method`` (at most ``limit`` characters), after ``.../``."""
+    if len(spec) <= limit:
+        return spec
+    parts = Path(spec).parts
+    name = parts[-1][-(limit - 4) :]
+    for part in reversed(parts[:-1]):
+        if len(part) + 1 + len(name) > limit - 4:
+            break
+        name = f"{part}/{name}"
+    return f".../{name}"
 
 
 def _sb3_class(algo: str, builtin: Any) -> Any:
@@ -181,7 +205,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         )
     if args.train_seeds is None and len(args.policy) > 1:
         raise UsageError("several --policy values need --train-seeds, one seed per policy (e.g. 0-2)")
-    method = args.method or args.policy[0]
+    method = args.method or _method_name(args.policy[0])
     start = time.perf_counter()
     records = []
     for spec, seed in zip(args.policy, seeds, strict=True):

@@ -210,3 +210,15 @@ def test_a_pt_policy_is_loaded_by_the_tasks_registered_loader(tmp_path):
     env = gym.make("HRC/StationAssistSmall-v0")
     policy = load_policy(str(tmp_path / "model.pt"), env, None)
     assert isinstance(policy, CNNPolicy) and env.action_space.contains(policy(env.reset(seed=0)[0]))
+
+
+def test_the_default_method_name_fits_a_results_file():
+    """``evaluate`` names the method after the policy; a long model path keeps its last parts."""
+    from hrc_bench.cli import _method_name
+
+    assert _method_name("builtin:random") == "builtin:random"
+    long = "/tmp/" + "a" * 50 + "/tqc_her/teleop_assist/sitting/seed0/model.zip"
+    assert _method_name(long) == ".../tqc_her/teleop_assist/sitting/seed0/model.zip"
+    assert len(_method_name("/" + "x" * 300 + ".zip")) == 80
+    for spec in (long, "/" + "x" * 300 + ".zip", "a/" * 100 + "m.zip"):
+        assert 1 <= len(_method_name(spec)) <= 80 and _method_name(spec).isprintable()

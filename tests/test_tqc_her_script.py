@@ -37,7 +37,7 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_path, monkeypatch):
+def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_path, monkeypatch, capsys):
     """--train-only trains and evaluates the seed into its folder, nothing else; the same command
     without it reuses the seed and writes every mode's results file."""
     monkeypatch.setenv("HRC_BENCH_RAY_NODE_ID", "node-1")  # the subprocesses inherit it
@@ -82,6 +82,51 @@ def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_
     assert times["seeds"]["0"]["status"] == "reused" and times["train_time_this_attempt_s"] == 0.0
     assert times["train_time_total_s"] == agent.meta["wall_time_s"]
     assert len([line for line in second.stdout.splitlines() if "[smoke]" in line]) == len(STEMS)
+
+    # `hrc-bench evaluate` runs a saved model (the card's model_policy) to the same episodes.
+    from hrc_bench.cli import main as cli
+
+    out = tmp_path / "evaluated.json"
+    model = str(run_dir / "model.zip")
+    assert (
+        cli(
+            [
+                "evaluate",
+                "--task",
+                TASK,
+                "--policy",
+                model,
+                "--train-seed",
+                "0",
+                "--budget",
+                "smoke",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    driver = json.loads((run_dir / "eval.json").read_text())["records"]["human_agent"]
+    key = (
+        "eval_seed",
+        "human",
+        "episode",
+        "return",
+        "length",
+        "success",
+        "operation_time",
+        "protocol_revision",
+    )
+    assert [[r[k] for k in key] for r in load_results(out).records] == [[r[k] for k in key] for r in driver]
+    fake = tmp_path / "fake.zip"
+    fake.write_text("not a model")
+    capsys.readouterr()
+    assert cli(["evaluate", "--task", TASK, "--policy", str(fake), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert (
+        err
+        == f"hrc-bench evaluate: error: --policy {fake}: {fake}: not a stable-baselines3 model file (File is not a zip file)"
+    )
 
     # A seed and references finished under an older protocol revision: tested again from the
     # saved model, not retrained; every results file is of the card's revision.

@@ -267,4 +267,8 @@ class CNNPolicy:
 def model_policy(path: str | Path) -> CNNPolicy:
     """The policy of a saved CNN (``model.pt``): what ``hrc-bench evaluate --policy model.pt`` runs
     (the card's ``[task] model_policy``)."""
+    if Path(path).suffix != ".pt":
+        raise ValueError(
+            f"{path}: a StationAssist CNN is a model.pt file, not {Path(path).suffix or 'no suffix'}"
+        )
     return CNNPolicy(load_model(path))

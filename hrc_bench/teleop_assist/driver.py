@@ -471,6 +471,36 @@ def load_model(env_id: str, path: str | Path, policy: bool = True, algo: str = A
     return sb3_policy(model) if policy else model
 
 
+def model_policy(path: str | Path) -> Any:
+    """The policy (``obs -> action``) of a saved TQC + HER model of either teleop task: what
+    ``hrc-bench evaluate --policy model.zip`` runs (the card's ``[task] model_policy``).
+
+    DemoTQC where the file holds its demonstration settings (pick-and-place's ``tqc_her``), else
+    sb3-contrib's TQC (reach's, and ``tqc_her_plain``'s); SB3 needs an env to rebuild the HER
+    buffer, and both teleop tasks have the same spaces.
+    """
+    import json
+    import zipfile
+
+    import torch
+
+    path = Path(path)
+    if path.suffix != ".zip" or not path.is_file():
+        raise ValueError(f"{path}: not a saved TQC + HER model (a model.zip file)")
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("data"))
+    except (zipfile.BadZipFile, KeyError, ValueError) as e:
+        raise ValueError(f"{path}: not a stable-baselines3 model file ({e})") from None
+    if "demo_weight" in data:
+        from hrc_bench.algos.tqc_demo import DemoTQC as cls
+    else:
+        from sb3_contrib import TQC as cls
+    torch.set_num_threads(1)
+    env = gym.make("HRC/TeleopAssist-v0", control="agent")
+    return sb3_policy(cls.load(path, env=env, device="cpu"))
+
+
 # -- evaluation ----------------------------------------------------------------------------------
 def _rollout(
     env: gym.Env, policy: Any, seed: int, options: dict[str, Any] | None = None
