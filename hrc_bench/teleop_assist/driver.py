@@ -492,10 +492,11 @@ def model_policy(path: str | Path) -> Any:
             data = json.loads(z.read("data"))
     except (zipfile.BadZipFile, KeyError, ValueError) as e:
         raise ValueError(f"{path}: not a stable-baselines3 model file ({e})") from None
-    if "demo_weight" in data:
-        from hrc_bench.algos.tqc_demo import DemoTQC as cls
-    else:
-        from sb3_contrib import TQC as cls
+    from sb3_contrib import TQC
+
+    from hrc_bench.algos.tqc_demo import DemoTQC
+
+    cls: type[TQC] = DemoTQC if "demo_weight" in data else TQC
     torch.set_num_threads(1)
     env = gym.make("HRC/TeleopAssist-v0", control="agent")
     return sb3_policy(cls.load(path, env=env, device="cpu"))
