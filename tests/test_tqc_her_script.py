@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from hrc_bench.cards import load_card
+from hrc_bench.evaluation.scoring import REQUIRED_KEYS
 from hrc_bench.leaderboard.tables import build_leaderboard
 from hrc_bench.results.schema import load_results
 
@@ -107,16 +108,8 @@ def test_smoke_run_writes_results_for_every_mode_and_reuses_a_finished_seed(tmp_
         == 0
     )
     driver = json.loads((run_dir / "eval.json").read_text())["records"]["human_agent"]
-    key = (
-        "eval_seed",
-        "human",
-        "episode",
-        "return",
-        "length",
-        "success",
-        "operation_time",
-        "protocol_revision",
-    )
+    key = [k for k in REQUIRED_KEYS if k != "policy"]  # the policy id: the driver's algo, the CLI's method
+    key += ["operation_time", "mean_agent_weight", "operator_effort"]
     assert [[r[k] for k in key] for r in load_results(out).records] == [[r[k] for k in key] for r in driver]
     fake = tmp_path / "fake.zip"
     fake.write_text("not a model")

@@ -660,27 +660,30 @@ def seed_run(
 
     label = f"{algo} seed {seed}"
     done = run_dir / "eval.json"
-    n = values["episodes_per_condition"]
+
+    def final_test(policy: Any) -> dict[str, list[dict[str, Any]]]:
+        """The protocol's episodes of the trained policy beside the test partners and alone."""
+        return {
+            mode: evaluate_mode(
+                policy,
+                card,
+                env_id,
+                mode,
+                policy_id=algo,
+                train_seed=seed,
+                episodes_per_condition=values["episodes_per_condition"],
+                progress=progress,
+                guidance_cache=guidance_cache,
+            )
+            for mode in ("human_agent", "agent")
+        }
+
     if done.exists():
         run_log.reused(label, done)
         summary = json.loads(done.read_text())
         was = run_log.stale_revisions([r for m in summary["records"].values() for r in m], card.revision)
         if was:  # the card's evaluation changed since: tested again from the saved model, not retrained
-            policy = load_model(env_id, run_dir / "model.zip", algo=algo)
-            summary["records"] = {
-                mode: evaluate_mode(
-                    policy,
-                    card,
-                    env_id,
-                    mode,
-                    policy_id=algo,
-                    train_seed=seed,
-                    episodes_per_condition=n,
-                    progress=progress,
-                    guidance_cache=guidance_cache,
-                )
-                for mode in ("human_agent", "agent")
-            }
+            summary["records"] = final_test(load_model(env_id, run_dir / "model.zip", algo=algo))
             run_log.retested(label, summary, was, card.revision, git_commit())
             atomic_write_json(done, summary)
         return dict(summary)
@@ -702,21 +705,7 @@ def seed_run(
         model.save(run_dir / "model.zip")
         atomic_write_json(run_dir / "train.json", state)
         shutil.rmtree(run_dir / "checkpoint", ignore_errors=True)
-    policy = sb3_policy(model)
-    records = {
-        mode: evaluate_mode(
-            policy,
-            card,
-            env_id,
-            mode,
-            policy_id=algo,
-            train_seed=seed,
-            episodes_per_condition=n,
-            progress=progress,
-            guidance_cache=guidance_cache,
-        )
-        for mode in ("human_agent", "agent")
-    }
+    records = final_test(sb3_policy(model))
     summary = {
         "seed": seed,
         "records": records,
