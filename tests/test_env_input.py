@@ -282,7 +282,7 @@ _TAKES = {
     "HRC/LetterAssembly-v0": "'product'",
     "HRC/LetterAssemblyAmbiguous-v0": "'product'",
     "HRC/CobotPickPlace-v0": "'phase', 'ranges'",
-    "HRC/TeleopAssist-v0": "none",
+    "HRC/TeleopAssist-v0": "'ball'",
     "HRC/TeleopAssistPickPlace-v0": "none",
     "HRC/StationAssist-v0": "'start'",
     "HRC/StationAssistSmall-v0": "'start'",

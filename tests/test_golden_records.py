@@ -56,8 +56,11 @@ GOLDEN = {  # computed at 5202076, before the restructure
         "HRC/StationAssistSmall-v0",
         "expert",
     ): "a3ec837b160d7dc3d31cbfceeb4c72a673e80b0bcb11c4f268caac4f407f8d39",
-    ("HRC/TeleopAssist-v0", "random"): "babf5cc42d8cad0de580e6cd793ab1de1b705245f33be57e470b3f6707aabfb3",
-    ("HRC/TeleopAssist-v0", "expert"): "741cd589271289ef629c4834509032515cf554653687bdb46ff3c1b021e5b7a3",
+    # TeleopAssist's card revision 2 moved reach's final test to raised balls (computed at revision
+    # 2); the table's episodes, revision 1's plan, are as they were (OLDER_PLANS); pick-and-place
+    # keeps revision 1
+    ("HRC/TeleopAssist-v0", "random"): "8800fe45b49eeb25baec2dd07b9970a245c24794dc1183d1e98063e52b365f3a",
+    ("HRC/TeleopAssist-v0", "expert"): "af4734d28a7973707ee4c79def59e8e8f491534204dc4b3a59bd42108e40e7a5",
     (
         "HRC/TeleopAssistPickPlace-v0",
         "random",
@@ -100,6 +103,14 @@ OLDER_PLANS: dict[tuple[str, str, str], tuple[dict[str, Any], str]] = {
     ("HRC/CobotPickPlace-v0", "expert", "revision 3"): (
         {"reset_options": {}},
         "a02f70c7f8168c9f2d9f68c9be8534b3f1c9ce484fea641613fe1febbe66b0df",
+    ),
+    ("HRC/TeleopAssist-v0", "random", "revision 1"): (  # the balls on the table
+        {"reset_options": {}},
+        "babf5cc42d8cad0de580e6cd793ab1de1b705245f33be57e470b3f6707aabfb3",
+    ),
+    ("HRC/TeleopAssist-v0", "expert", "revision 1"): (
+        {"reset_options": {}},
+        "741cd589271289ef629c4834509032515cf554653687bdb46ff3c1b021e5b7a3",
     ),
 }
 
