@@ -15,6 +15,12 @@ demonstration (D1's) on, with the same recording, jitter and labelling, so that 
 ``rounds`` vehicles are that demonstration. Its meta adds ``extends`` (that demonstration),
 ``round_images`` (images per vehicle) and ``duration_s`` (:func:`duration_s`).
 
+And the sitting split between two people (:data:`SITTING2`, ``--tier sitting2``), the study's Table II
+question at the sitting's human time: the same number of vehicles, the first half by the card's
+demonstrator (the sitting's own first vehicles) and the second by ``[datasets] sitting2``'s
+demonstrator from its own seeds, with the same recording, jitter and labelling. Its meta adds
+``demonstrators`` and ``seeds`` per vehicle.
+
 Storage (lossless, documented array format): one ``.npz`` per demonstration (numpy's zip of
 arrays, deflate-compressed, written atomically) at
 ``$MINARI_DATASETS_PATH/hrc-bench/<task>/<name>-v2.npz`` (default root ``~/.minari/datasets``,
@@ -60,6 +66,8 @@ from hrc_bench.training.datasets import DatasetMissingError, datasets_root
 
 FORMAT = "hrc-bench/station-demo/1"
 DATASET_VERSION = 2  # the file name's -vN; bumped when a recording changes (see the version history)
+SITTING2 = "sitting2"
+"""The sitting's vehicles split between the card's demonstrator and ``[datasets] sitting2``'s."""
 MAX_ROUNDS = 100  # round r of demonstration i has seed 100 * seeds[i] + r: more would reach the next one's
 MIN_HOLD = 6.0
 """Seconds: a stop the robot then holds at least this long (the person works there) is a station stop;
@@ -83,15 +91,24 @@ class DatasetsConfig:
     """Vehicles in the sitting demonstration (``[protocol.budgets.sitting] demonstration_rounds``); None: none."""
     sitting_extends: str | None = None
     """The demonstration whose vehicles the sitting one continues: the card's ``[humans] demonstrator``'s."""
+    sitting2: tuple[str, int] | None = None
+    """``[datasets] sitting2``: the second person of :data:`SITTING2` and the seed of their vehicles; None: none."""
 
     @property
     def all_names(self) -> tuple[str, ...]:
         """D1..D4, then the sitting demonstration if the card has one."""
-        return (*self.names, SITTING) if self.sitting_rounds else self.names
+        if not self.sitting_rounds:
+            return self.names
+        return (*self.names, SITTING, SITTING2) if self.sitting2 else (*self.names, SITTING)
+
+    @property
+    def sitting_names(self) -> tuple[str, ...]:
+        """The sitting tier's recordings: :data:`SITTING`, and :data:`SITTING2` if the card has one."""
+        return tuple(n for n in self.all_names if n not in self.names)
 
     def source(self, name: str) -> tuple[int, int]:
         """The index in ``names`` of the demonstration whose seeds and demonstrator ``name`` uses, and its vehicles."""
-        if name == SITTING and self.sitting_rounds and self.sitting_extends:
+        if name in (SITTING, SITTING2) and self.sitting_rounds and self.sitting_extends:
             return self.names.index(self.sitting_extends), self.sitting_rounds
         return self.names.index(name), self.rounds
 
@@ -144,7 +161,25 @@ def config(task_id: str) -> DatasetsConfig:
         tuple(float(d) for d in table["dt_sweep"]),
         sitting,
         extends,
+        _sitting2(table.get("sitting2"), card.path, sitting, tuple(int(s) for s in table["seeds"])),
     )
+
+
+def _sitting2(value: Any, path: Any, rounds: int | None, seeds: tuple[int, ...]) -> tuple[str, int] | None:
+    """``[datasets] sitting2 = { demonstrator = NAME, seed = N }``, checked; None where absent."""
+    if value is None:
+        return None
+    if rounds is None or rounds < 2:
+        raise ValueError(f"{path}: [datasets] sitting2 splits the sitting's vehicles, which needs 2 or more")
+    if not (isinstance(value, dict) and set(value) == {"demonstrator", "seed"}):
+        raise ValueError(f"{path}: [datasets] sitting2 must be {{ demonstrator = NAME, seed = N }}, got {value!r}")
+    name, seed = value["demonstrator"], value["seed"]
+    get_assembler_profile(name)  # a one-line error for an unknown profile
+    if not (isinstance(seed, int) and not isinstance(seed, bool) and seed > 0) or seed in seeds:
+        raise ValueError(
+            f"{path}: [datasets] sitting2 seed must be a positive integer none of [datasets] seeds use, got {seed!r}"
+        )
+    return str(name), seed
 
 
 def _jitter(value: Any, path: Any) -> tuple[float, float]:
@@ -290,18 +325,23 @@ def _record_round(env: gym.Env, seed: int, sample_hz: int) -> dict[str, list[Any
 
 
 def round_profile(cfg: DatasetsConfig, i: int, r: int) -> AssemblerProfile:
-    """The demonstrator of demonstration ``i`` for its vehicle ``r``, stations jittered.
+    """Demonstration ``i``'s demonstrator for its vehicle ``r``, stations jittered (:func:`jittered`)."""
+    return jittered(cfg, cfg.demonstrators[i], cfg.seeds[i], r)
+
+
+def jittered(cfg: DatasetsConfig, demonstrator: str, seed: int, r: int) -> AssemblerProfile:
+    """``demonstrator`` for their vehicle ``r`` (seed ``100 * seed + r``), stations jittered.
 
     A person does not stop a joystick-driven robot at the same pose twice: for each vehicle
     their stations shift by a normal draw of ``station_jitter`` (metres on each of x, y, z;
     degrees of yaw) from a stream of the round's seed, redrawn while a route would come
     within the warn distance (plus the hands' tremor) of their resting hands.
     """
-    profile = get_assembler_profile(cfg.demonstrators[i])
+    profile = get_assembler_profile(demonstrator)
     metres, degrees = cfg.station_jitter
     if metres == 0 and degrees == 0:
         return profile
-    rng = np.random.default_rng([cfg.seeds[i] * 100 + r, JITTER_STREAM])
+    rng = np.random.default_rng([seed * 100 + r, JITTER_STREAM])
     for _ in range(100):
         x, y, z = (
             round(float(a + b), 4)
@@ -331,11 +371,15 @@ def record(task_id: str, name: str, rounds: int | None = None) -> Demonstration:
         raise ValueError(f"a demonstration is 1 to {MAX_ROUNDS} vehicles, got rounds={rounds}")
     parts: dict[str, list[Any]] = {}
     offset = 0.0
-    profiles = [round_profile(cfg, i, r) for r in range(rounds)]
+    vehicles = [(cfg.demonstrators[i], cfg.seeds[i], r) for r in range(rounds)]
+    if name == SITTING2 and cfg.sitting2:  # the first half the card's demonstrator's, then the second person's
+        half = rounds // 2
+        vehicles = vehicles[:half] + [(*cfg.sitting2, r) for r in range(rounds - half)]
+    profiles = [jittered(cfg, *v) for v in vehicles]
     round_images = []
-    for r, profile in enumerate(profiles):
+    for (_, seed, r), profile in zip(vehicles, profiles, strict=True):
         env = gym.make(task_id, human=profile)
-        one = _record_round(env, cfg.seeds[i] * 100 + r, cfg.sample_hz)
+        one = _record_round(env, seed * 100 + r, cfg.sample_hz)
         env.close()
         for key in ("times", "move_times", "stop_times"):
             one[key] = [t + offset for t in one[key]]
@@ -367,8 +411,14 @@ def record(task_id: str, name: str, rounds: int | None = None) -> Demonstration:
     )
     demo.labels = relabel(demo, cfg.dt)
     demo.meta["label_error"] = label_error(demo.labels, demo.truth)
-    if name == SITTING:  # D1..D4's meta stays as it was
+    if name in (SITTING, SITTING2):  # D1..D4's meta stays as it was
         demo.meta.update(extends=cfg.names[i], round_images=round_images, duration_s=duration_s(demo))
+    if name == SITTING2:
+        demo.meta.update(
+            demonstrator=" and ".join(dict.fromkeys(v[0] for v in vehicles)),
+            demonstrators=[v[0] for v in vehicles],
+            seeds=[v[1] * 100 + v[2] for v in vehicles],
+        )
     return demo
 
 
@@ -391,7 +441,7 @@ def save(demo: Demonstration, path: Path) -> Path:
 def load(task_id: str, name: str) -> Demonstration:
     """A stored demonstration; a missing one raises :class:`DatasetMissingError` naming the build command."""
     path = dataset_path(task_id, name)
-    tier = f" --tier {SITTING}" if name == SITTING else ""
+    tier = f" --tier {name}" if name in (SITTING, SITTING2) else ""
     if not path.exists():
         raise DatasetMissingError(
             f"demonstration {name} of {task_id} is not built under {datasets_root()}; build it with "
@@ -400,7 +450,7 @@ def load(task_id: str, name: str) -> Demonstration:
     with np.load(path) as data:
         arrays = {k: data[k] for k in Demonstration.ARRAYS}
         meta = json.loads(str(data["meta"]))
-    if name == SITTING and meta["rounds"] != config(task_id).sitting_rounds:  # the card's budget changed
+    if name in (SITTING, SITTING2) and meta["rounds"] != config(task_id).sitting_rounds:  # the card's budget changed
         raise ValueError(
             f"demonstration {name} at {path} has {meta['rounds']} vehicles, the task card's sitting budget "
             f"{config(task_id).sitting_rounds}; rebuild it with "
@@ -462,9 +512,9 @@ def report(task_id: str, demos: list[Demonstration]) -> str:
             f"{hazards:>12} {100 * err:>19.2f}%"
         )
     for d in demos:
-        if d.meta["name"] == SITTING:
+        if d.meta["name"] in (SITTING, SITTING2):
             lines.append(sitting_summary(d, cfg.rounds))
-    swept = [d for d in demos if d.meta["name"] != SITTING] or demos
+    swept = [d for d in demos if d.meta["name"] not in (SITTING, SITTING2)] or demos
     sweep = dt_sweep(swept, cfg.dt_sweep)
     lines.append(
         f"dt sweep ({', '.join(d.meta['name'] for d in swept)}): "
@@ -476,6 +526,13 @@ def report(task_id: str, demos: list[Demonstration]) -> str:
 def sitting_summary(demo: Demonstration, rounds: int) -> str:
     """One line: whose the sitting demonstration is, its vehicles, images and simulated duration."""
     m = demo.meta
+    if m["name"] == SITTING2:
+        first = m["demonstrators"].count(m["demonstrators"][0])
+        return (
+            f"{m['name']}: {m['demonstrators'][0]}'s first {first} vehicles of the sitting, then "
+            f"{m['demonstrators'][-1]}'s {m['rounds'] - first} from their own seeds, {len(demo.times)} images, "
+            f"{duration_s(demo):g} s of simulated time"
+        )
     return (
         f"{m['name']}: {m['demonstrator']}'s {m['rounds']} vehicles from {m['extends']}'s seeds on (the first "
         f"{min(rounds, m['rounds'])} are {m['extends']}'s), {len(demo.times)} images, "
@@ -486,12 +543,15 @@ def sitting_summary(demo: Demonstration, rounds: int) -> str:
 def cli(action: str, task_id: str, which: str, overwrite: bool, budget: str = "full") -> None:
     """``hrc-bench datasets build|verify --task HRC/StationAssist...`` (``--tier``: D1..D4, sitting or all;
     ``--budget sitting``: the sitting's demonstration)."""
-    if budget == SITTING:
-        if which not in ("all", SITTING):
-            raise UsageError("StationAssist's sitting demonstration is --tier sitting (or all)")
-        which = SITTING
     cfg = config(task_id)
+    if budget == SITTING:
+        if which not in ("all", *cfg.sitting_names):
+            raise UsageError(
+                f"StationAssist's sitting demonstrations are --tier {' or '.join(cfg.sitting_names)} (or all)"
+            )
     names = list(cfg.all_names) if which == "all" else [which]
+    if budget == SITTING and which == "all":
+        names = list(cfg.sitting_names)
     for name in names:
         dataset_path(task_id, name)  # validates the name
     if action == "verify":

@@ -201,7 +201,9 @@ def sitting_block(demo: Any) -> dict[str, Any]:
     from hrc_bench.station_assist.datasets import duration_s
 
     m = demo.meta
+    split = {"demonstrators": m["demonstrators"], "seeds": m["seeds"]} if "demonstrators" in m else {}
     return {
+        **split,
         "name": m["name"],
         "demonstrator": m["demonstrator"],
         "vehicles": m["rounds"],
@@ -225,32 +227,35 @@ def training_split(
 ) -> dict[str, list[str]]:
     """The demonstrations each role uses (``cfg``: :func:`hrc_bench.station_assist.datasets.config`).
 
-    At ``sitting`` the sitting demonstration trains (``train``: ``None`` or just it); at smoke and
-    full ``train`` (default D1), never the sitting one. Raises :class:`UsageError` for a split
-    that overlaps, the sitting one's first vehicles being ``cfg.sitting_extends``'s.
+    At ``sitting`` a sitting demonstration trains (``train``: ``None`` for the sitting one, or just
+    one of ``cfg.sitting_names``); at smoke and full ``train`` (default D1), never a sitting one.
+    Raises :class:`UsageError` for a split that overlaps, a sitting one's first vehicles being
+    ``cfg.sitting_extends``'s.
     """
     from hrc_bench.station_assist.datasets import SITTING
 
+    sittings = tuple(cfg.sitting_names)
     if budget == "sitting":
-        if train not in (None, [SITTING]):
+        if train is None:
+            train = [SITTING]
+        elif len(train) != 1 or train[0] not in sittings:
             raise UsageError(
-                f"--budget sitting trains on the sitting demonstration, got --train {' '.join(train or [])}; "
-                f"drop --train, or train on D1..D4 at --budget smoke or full"
+                f"--budget sitting trains on one sitting demonstration ({' or '.join(sittings)}), got --train "
+                f"{' '.join(train)}; drop --train, or train on D1..D4 at --budget smoke or full"
             )
-        train = [SITTING]
     elif train is None:
         train = ["D1"]
-    elif SITTING in train:
+    elif set(sittings) & set(train):
         raise UsageError(
-            f"the sitting demonstration is the sitting budget's training set, got it at --budget {budget}; "
+            f"the sitting demonstrations are the sitting budget's training sets, got one at --budget {budget}; "
             f"train on it with --budget sitting"
         )
     names = [*train, val, test]
     if len(set(names)) != len(names):
         raise UsageError(f"--train, --val and --test must be different demonstrations, got {names}")
-    if SITTING in (val, test):
-        raise UsageError(f"the sitting demonstration trains only; validate and test on D1..D4, got {names}")
-    if SITTING in train and cfg.sitting_extends in (val, test):
+    if set(sittings) & {val, test}:
+        raise UsageError(f"the sitting demonstrations train only; validate and test on D1..D4, got {names}")
+    if set(sittings) & set(train) and cfg.sitting_extends in (val, test):
         raise UsageError(
             f"the sitting demonstration's first {cfg.rounds} vehicles are {cfg.sitting_extends}'s: "
             f"validate and test on other demonstrations (default --val D3 --test D4), got {names}"
@@ -260,8 +265,10 @@ def training_split(
 
 def trained_with(demos: dict[str, Any], train: list[str]) -> str:
     """``training.trained_with``: the training demonstrations and their demonstrators."""
-    from hrc_bench.station_assist.datasets import SITTING, duration_s
+    from hrc_bench.station_assist.datasets import SITTING, SITTING2, duration_s, sitting_summary
 
+    if train == [SITTING2]:
+        return "the sitting split between two people (" + sitting_summary(demos[SITTING2], 0).split(": ", 1)[1] + ")"
     if train == [SITTING]:
         d = demos[SITTING]
         return (
@@ -370,7 +377,7 @@ def run_cnn(args: argparse.Namespace, write_results: bool = True) -> Path | None
         human_minutes=card.human_minutes_for(args.budget, f"cnn-{tag}"),
     )
     if args.budget == "sitting":  # smoke's and full's files stay as they were
-        results["training"]["demonstration"] = sitting_block(demos[station_datasets.SITTING])
+        results["training"]["demonstration"] = sitting_block(demos[train_names[0]])
     name = f"cnn_{tag}_{slug(args.task)}_{args.budget}.json"
     path = atomic_write_json(Path(args.out) / "submissions" / name, results)
     if args.publish:
