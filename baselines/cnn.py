@@ -2,7 +2,7 @@
 
     python baselines/cnn.py --task HRC/StationAssistSmall-v0 --train D1 [D2] --val D3 --test D4 \\
         [--budget smoke|full] [--seeds 0-2] [--out DIR] [--publish] [--train-only]
-    python baselines/cnn.py --task HRC/StationAssistSmall-v0 --budget sitting [--seeds 0-4] [--out DIR]
+    python baselines/cnn.py --task HRC/StationAssistSmall-v0 --budget sitting [--train sitting2] [--seeds 0-4] [--out DIR]
     python baselines/cnn.py --task HRC/StationAssistSmall-v0 --reference hold random oracle [--out DIR] [--publish]
 
 Reports validation and test accuracy like the study's Table II (against Algorithm 1's labels,
@@ -30,7 +30,10 @@ the training set whether or not ``--train sitting`` is given; any other ``--trai
 is ``--train sitting`` at smoke or full (its results would be filed under a tier it does not meet).
 The results file says so: ``training.trained_with`` names the recording, its demonstrator, images
 and simulated duration, and ``training.demonstration`` holds them
-(DIR/submissions/cnn_sitting_<task>_sitting.json).
+(DIR/submissions/cnn_sitting_<task>_sitting.json). ``--train sitting2`` trains on the sitting split
+between two people instead (:data:`hrc_bench.station_assist.datasets.SITTING2`: the sitting's first
+half, then ``[datasets] sitting2``'s person; the study's Table II question at the same human time),
+DIR/submissions/cnn_sitting2_<task>_sitting.json.
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         "--train",
         nargs="+",
         default=None,
-        help="training demonstrations, e.g. D1 D2 (default: D1; at --budget sitting the sitting demonstration)",
+        help="training demonstrations, e.g. D1 D2 (default: D1; at --budget sitting the sitting demonstration, or sitting2)",
     )
     parser.add_argument("--val", default="D3", help="validation demonstration")
     parser.add_argument("--test", default="D4", help="test demonstration")

@@ -591,14 +591,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--tier",
         default="all",
-        help="expert, non-expert, or all (default); StationAssist: D1..D4, sitting or all; CobotPickPlace: expert, noisy, mixed or all",
+        help="expert, non-expert, or all (default); StationAssist: D1..D4, sitting, sitting2 or all; CobotPickPlace: expert, noisy, mixed or all",
     )
     p.add_argument(
         "--budget",
         default="full",
         choices=("full", "sitting"),
         help="full: the datasets smoke and full train on; sitting: what one person records in a sitting "
-        "(CobotPickPlace's sitting datasets, StationAssist's sitting demonstration; LetterAssembly's are full's)",
+        "(CobotPickPlace's sitting datasets, StationAssist's sitting demonstrations; LetterAssembly's are full's)",
     )
     p.add_argument("--overwrite", action="store_true", help="rebuild datasets that exist")
     p.set_defaults(func=cmd_datasets)

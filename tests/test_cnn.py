@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import socket
 import sys
 from pathlib import Path
@@ -332,6 +333,10 @@ def test_sitting_budget_trains_on_the_sitting_demonstration():
     sitting = {"train": [sd.SITTING], "validation": ["D3"], "test": ["D4"]}
     assert driver.training_split(cfg, "sitting", None, "D3", "D4") == sitting
     assert driver.training_split(cfg, "sitting", [sd.SITTING], "D3", "D4") == sitting
+    assert driver.training_split(cfg, "sitting", [sd.SITTING2], "D3", "D4") == {
+        **sitting,
+        "train": [sd.SITTING2],
+    }
     for budget in ("smoke", "full"):
         assert driver.training_split(cfg, budget, None, "D3", "D4")["train"] == ["D1"]
         assert driver.training_split(cfg, budget, ["D1", "D2"], "D3", "D4")["train"] == ["D1", "D2"]
@@ -344,22 +349,41 @@ def test_sitting_budget_trains_on_the_sitting_demonstration():
             "sitting",
             ["D1"],
             "D3",
-            "--budget sitting trains on the sitting demonstration, got --train D1; drop",
+            "--budget sitting trains on one sitting demonstration (sitting or sitting2), got --train D1; drop",
         ),
         (
             "full",
             ["sitting"],
             "D3",
-            "the sitting budget's training set, got it at --budget full; train on it",
+            "the sitting budget's training sets, got one at --budget full; train on it",
         ),
-        ("smoke", ["D1"], "sitting", "the sitting demonstration trains only; validate and test on D1..D4"),
+        (
+            "full",
+            ["D1", "sitting2"],
+            "D3",
+            "the sitting budget's training sets, got one at --budget full; train on it",
+        ),
+        (
+            "sitting",
+            ["sitting", "sitting2"],
+            "D3",
+            "trains on one sitting demonstration (sitting or sitting2)",
+        ),
+        ("smoke", ["D1"], "sitting", "the sitting demonstrations train only; validate and test on D1..D4"),
+        ("smoke", ["D1"], "sitting2", "the sitting demonstrations train only; validate and test on D1..D4"),
+        (
+            "sitting",
+            ["sitting2"],
+            "D1",
+            "the sitting demonstration's first 3 vehicles are D1's: validate and test",
+        ),
         ("sitting", None, "D1", "the sitting demonstration's first 3 vehicles are D1's: validate and test"),
     ],
 )
 def test_sitting_budget_bad_split_one_line_error(budget, demos, val, match, capsys):
     from hrc_bench.training.arguments import UsageError
 
-    with pytest.raises(UsageError, match=match):
+    with pytest.raises(UsageError, match=re.escape(match)):
         driver.training_split(sd.config(SMALL), budget, demos, val, "D4")
     args = ["--task", SMALL, "--budget", budget, "--val", val, "--no-progress"]
     assert _run_script([*args, *(["--train", *demos] if demos else [])]) == 2
@@ -418,3 +442,34 @@ def test_sitting_results_say_which_demonstration_trained(tmp_path, monkeypatch, 
         training["accuracy_table"]["train"] == "sitting" and training["accuracy_table"]["train_images"] == n
     )
     assert driver.trained_with({"D3": d3, "D4": d4}, ["D3", "D4"]) == "demonstrations D3 (reachy), D4 (tall)"
+
+
+def test_sitting2_results_name_both_people(tmp_path, monkeypatch):
+    """--budget sitting --train sitting2, training and closed loop stubbed: its own results file, method
+    and human time, and the recording's two people per vehicle in ``training.demonstration``."""
+    cnn = _script()
+    pair = sd.record(SMALL, sd.SITTING2, rounds=2)
+    d3, d4 = (sd.record(SMALL, n, rounds=1) for n in ("D3", "D4"))
+    monkeypatch.setattr(sd, "load", lambda task, name: {sd.SITTING2: pair, "D3": d3, "D4": d4}[name])
+
+    def stub(task, card, seed, budget, hp, split, demos, run_dir, tag, progress, weights=None):
+        assert split["train"] == [sd.SITTING2] and run_dir.parts[-3:] == ("sitting2", "sitting", "seed0")
+        record = {"success": 1.0, "waiting_time": 0.0, "safety_violations": 0}
+        accuracy = {k: 1.0 for k in ("validation", "validation_truth", "test", "test_truth")}
+        return {"records": [record], "accuracy": accuracy, "train_wall_time_s": 1.0, "best_iteration": 1}
+
+    monkeypatch.setattr(driver, "train_seed", stub)
+    out = tmp_path / "runs"
+    args = ["--task", SMALL, "--budget", "sitting", "--train", "sitting2", "--seeds", "0", "--out", str(out)]
+    assert cnn.main([*args, "--no-progress"]) == 0
+    results = json.loads((out / "submissions" / "cnn_sitting2_station_assist_small_sitting.json").read_text())
+    training, n = results["training"], len(pair.times)
+    assert results["meta"]["method"] == "CNN (train sitting2, validate D3)"
+    assert training["human_minutes"] == load_card(SMALL).human_minutes_for("sitting", "cnn-sitting2") == 29.6
+    assert training["trained_with"] == (
+        "the sitting split between two people (steady's first 1 vehicles of the sitting, then "
+        f"bumpers-first's 1 from their own seeds, {n} images, {n / 2:g} s of simulated time)"
+    )
+    demo = training["demonstration"]
+    assert demo["demonstrators"] == ["steady", "bumpers-first"] and demo["seeds"] == [30100, 30500]
+    assert (demo["name"], demo["demonstrator"], demo["images"]) == ("sitting2", "steady and bumpers-first", n)

@@ -1,4 +1,5 @@
-"""StationAssist's sitting demonstration: D1's demonstrator goes on past D1, the card's size, storage, errors."""
+"""StationAssist's sitting demonstrations: D1's demonstrator goes on past D1; the sitting split between two
+people; the card's size, storage, errors."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ SMALL = "HRC/StationAssistSmall-v0"
 def test_sitting_is_d1s_demonstrator_going_on_deterministically():
     """At 4 vehicles: the same twice, and its first 3 vehicles are D1, image for image and label for label."""
     cfg = sd.config(SMALL)
-    assert cfg.all_names == ("D1", "D2", "D3", "D4", sd.SITTING) and cfg.sitting_extends == "D1"
+    assert cfg.all_names == ("D1", "D2", "D3", "D4", sd.SITTING, sd.SITTING2) and cfg.sitting_extends == "D1"
     first, again = sd.record(SMALL, sd.SITTING, rounds=4), sd.record(SMALL, sd.SITTING, rounds=4)
     d1 = sd.record(SMALL, "D1")
     for key in sd.Demonstration.ARRAYS:
@@ -105,3 +106,64 @@ def test_a_sitting_of_other_than_the_cards_vehicles_is_refused():
 def test_bad_rounds_clear_error(rounds):
     with pytest.raises(ValueError, match=rf"a demonstration is 1 to 100 vehicles, got rounds={rounds}"):
         sd.record(SMALL, sd.SITTING, rounds=rounds)
+
+
+def test_sitting2_is_the_sittings_first_half_then_the_second_persons():
+    """At 4 vehicles: steady's first 2 (the sitting's, image for image), then 2 by `bumpers-first` from
+    seed 305's rounds, whose first move goes to their first sub-assembly's station (the front bumper's, 3);
+    the same twice."""
+    cfg = sd.config(SMALL)
+    assert cfg.sitting2 == ("bumpers-first", 305) and cfg.sitting_names == (sd.SITTING, sd.SITTING2)
+    pair, again = sd.record(SMALL, sd.SITTING2, rounds=4), sd.record(SMALL, sd.SITTING2, rounds=4)
+    for key in sd.Demonstration.ARRAYS:
+        assert np.array_equal(getattr(pair, key), getattr(again, key)), key
+    sitting = sd.record(SMALL, sd.SITTING, rounds=2)
+    n = len(sitting.times)
+    assert sum(pair.meta["round_images"][:2]) == n < len(pair.times)
+    for key in ("images", "times", "truth", "poses"):
+        assert np.array_equal(getattr(pair, key)[:n], getattr(sitting, key)), key
+    m = pair.meta
+    assert m["demonstrators"] == ["steady", "steady", "bumpers-first", "bumpers-first"]
+    assert m["seeds"] == [30100, 30101, 30500, 30501] and m["demonstrator"] == "steady and bumpers-first"
+    assert m["station_offsets"][:2] == sitting.meta["station_offsets"]
+    assert len(set(map(tuple, m["station_offsets"]))) == 4 and m["completed"] and m["label_error"] < 0.02
+    first_move = pair.truth[n:][pair.truth[n:] != 0][0]
+    assert (
+        first_move == 3 and sitting.truth[sitting.truth != 0][0] == 1
+    )  # the bumper first; steady's left wheels
+
+
+def test_cli_builds_sitting2_within_the_sittings_limit(capsys):
+    """`datasets build --tier sitting2`: 8 vehicles, 3,552 images in 1,776 s, the card's human minutes for
+    it and within the tier's limit; verified."""
+    from hrc_bench.cli import main
+
+    assert main(["datasets", "build", "--task", SMALL, "--tier", sd.SITTING2]) == 0
+    out = capsys.readouterr().out
+    assert (
+        "sitting2: steady's first 4 vehicles of the sitting, then bumpers-first's 4 from their own seeds"
+        in out
+    )
+    demo = sd.load(SMALL, sd.SITTING2)
+    assert len(demo.times) == 3552 and sd.duration_s(demo) == demo.meta["duration_s"] == 1776.0
+    card = load_card(SMALL)
+    minutes = card.human_minutes_for("sitting", "cnn-sitting2")
+    assert minutes == round(demo.meta["duration_s"] / 60, 2) <= card.human_minutes_for("sitting", "limit")
+    assert main(["datasets", "verify", "--task", SMALL, "--tier", sd.SITTING2]) == 0
+    assert "sitting2: 3552 images, identical to a fresh recording" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        ({"demonstrator": "nobody", "seed": 305}, "nobody"),
+        ({"demonstrator": "quick", "seed": 301}, "seed must be a positive integer none of"),
+        ({"demonstrator": "quick", "seed": True}, "seed must be a positive integer none of"),
+        ({"demonstrator": "quick"}, r"sitting2 must be \{ demonstrator = NAME, seed = N \}"),
+        ("quick", r"sitting2 must be \{ demonstrator = NAME, seed = N \}"),
+    ],
+)
+def test_bad_sitting2_one_line_error(value, match):
+    with pytest.raises(ValueError, match=match) as error:
+        sd._sitting2(value, "card.toml", 8, (301, 302, 303, 304))
+    assert "\n" not in str(error.value)

@@ -172,7 +172,9 @@ def _sitting2(value: Any, path: Any, rounds: int | None, seeds: tuple[int, ...])
     if rounds is None or rounds < 2:
         raise ValueError(f"{path}: [datasets] sitting2 splits the sitting's vehicles, which needs 2 or more")
     if not (isinstance(value, dict) and set(value) == {"demonstrator", "seed"}):
-        raise ValueError(f"{path}: [datasets] sitting2 must be {{ demonstrator = NAME, seed = N }}, got {value!r}")
+        raise ValueError(
+            f"{path}: [datasets] sitting2 must be {{ demonstrator = NAME, seed = N }}, got {value!r}"
+        )
     name, seed = value["demonstrator"], value["seed"]
     get_assembler_profile(name)  # a one-line error for an unknown profile
     if not (isinstance(seed, int) and not isinstance(seed, bool) and seed > 0) or seed in seeds:
@@ -372,7 +374,9 @@ def record(task_id: str, name: str, rounds: int | None = None) -> Demonstration:
     parts: dict[str, list[Any]] = {}
     offset = 0.0
     vehicles = [(cfg.demonstrators[i], cfg.seeds[i], r) for r in range(rounds)]
-    if name == SITTING2 and cfg.sitting2:  # the first half the card's demonstrator's, then the second person's
+    if (
+        name == SITTING2 and cfg.sitting2
+    ):  # the first half the card's demonstrator's, then the second person's
         half = rounds // 2
         vehicles = vehicles[:half] + [(*cfg.sitting2, r) for r in range(rounds - half)]
     profiles = [jittered(cfg, *v) for v in vehicles]
@@ -450,7 +454,9 @@ def load(task_id: str, name: str) -> Demonstration:
     with np.load(path) as data:
         arrays = {k: data[k] for k in Demonstration.ARRAYS}
         meta = json.loads(str(data["meta"]))
-    if name in (SITTING, SITTING2) and meta["rounds"] != config(task_id).sitting_rounds:  # the card's budget changed
+    if (
+        name in (SITTING, SITTING2) and meta["rounds"] != config(task_id).sitting_rounds
+    ):  # the card's budget changed
         raise ValueError(
             f"demonstration {name} at {path} has {meta['rounds']} vehicles, the task card's sitting budget "
             f"{config(task_id).sitting_rounds}; rebuild it with "
@@ -544,11 +550,10 @@ def cli(action: str, task_id: str, which: str, overwrite: bool, budget: str = "f
     """``hrc-bench datasets build|verify --task HRC/StationAssist...`` (``--tier``: D1..D4, sitting or all;
     ``--budget sitting``: the sitting's demonstration)."""
     cfg = config(task_id)
-    if budget == SITTING:
-        if which not in ("all", *cfg.sitting_names):
-            raise UsageError(
-                f"StationAssist's sitting demonstrations are --tier {' or '.join(cfg.sitting_names)} (or all)"
-            )
+    if budget == SITTING and which not in ("all", *cfg.sitting_names):
+        raise UsageError(
+            f"StationAssist's sitting demonstrations are --tier {' or '.join(cfg.sitting_names)} (or all)"
+        )
     names = list(cfg.all_names) if which == "all" else [which]
     if budget == SITTING and which == "all":
         names = list(cfg.sitting_names)

@@ -268,7 +268,11 @@ def trained_with(demos: dict[str, Any], train: list[str]) -> str:
     from hrc_bench.station_assist.datasets import SITTING, SITTING2, duration_s, sitting_summary
 
     if train == [SITTING2]:
-        return "the sitting split between two people (" + sitting_summary(demos[SITTING2], 0).split(": ", 1)[1] + ")"
+        return (
+            "the sitting split between two people ("
+            + sitting_summary(demos[SITTING2], 0).split(": ", 1)[1]
+            + ")"
+        )
     if train == [SITTING]:
         d = demos[SITTING]
         return (
