@@ -265,6 +265,11 @@ def sitting_plan(out: str, publish: bool) -> list[Job]:
             script("cnn", "--task", STATION_SMALL, "--val", "D3", "--test", "D4", "--seeds", "0-4"),
             ("station-data", "station-val-test", "station-test"), 7500,
         ),
+        Job(  # the sitting split between two people: the study's Table II question at the same human time
+            "cnn-sitting2-station",
+            script("cnn", "--task", STATION_SMALL, "--train", "sitting2", "--val", "D3", "--test", "D4", "--seeds", "0-4"),
+            ("station-data", "station-val-test", "station-test"), 7500,
+        ),
         Job("cobot-data", data(COBOT, "--budget", "sitting"), cost=400),
         # CobotPickPlace's three methods at 10 seeds: at 5, CQL-SAC minus behaviour cloning's paired
         # CI crossed 0 (+0.09 [-0.01, +0.22], revision 4), and issue 24 asks 10 where a study's
@@ -281,6 +286,7 @@ def sitting_plan(out: str, publish: bool) -> list[Job]:
         Job("tqc-her-plain-pick-teleop", script("tqc_her", "--task", TELEOP, "--mode", "pick_and_place", "--algo", "tqc_her_plain", "--seeds", "0-4"), cost=5 * 1500),  # measured: 50 min a seed, five on 2 cores, with its evaluation
         compare("compare-letter", "dqfd_letter_assembly", "dqn_letter_assembly", ("dqfd-letter", "dqn-letter")),
         compare("compare-warehouse", "td3_help_warehouse_collect", "td3_no_help_warehouse_collect", ("td3-help-warehouse",)),
+        compare("compare-station", "cnn_sitting2_station_assist_small", "cnn_sitting_station_assist_small", ("cnn-sitting2-station", "cnn-sitting-station")),
         compare("compare-cobot", "cql_sac_mixed_cobot_pick_place", "sac_mixed_cobot_pick_place", ("cql-sac-cobot", "sac-cobot")),
     ]  # fmt: skip
 

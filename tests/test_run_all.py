@@ -62,6 +62,11 @@ def test_the_sitting_plan_trains_every_method_on_the_tiers_data_and_compares_the
     for name in ("station-data", "cobot-data"):  # the sitting's own recordings
         argv = by_name[name].argv
         assert argv[argv.index("--budget") + 1] == "sitting"
+    assert (
+        by_name["cnn-sitting2-station"].argv[by_name["cnn-sitting2-station"].argv.index("--train") + 1]
+        == "sitting2"
+    )
+    assert set(by_name["compare-station"].after) == {"cnn-sitting2-station", "cnn-sitting-station"}
     compare = by_name["compare-letter"]
     assert set(compare.after) == {"dqfd-letter", "dqn-letter"}
     assert compare.argv[2:4] == ("runs/x/submissions/dqfd_letter_assembly_sitting.json",
