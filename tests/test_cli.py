@@ -119,7 +119,7 @@ def test_evaluate_importable_callable(tmp_path, capsys, monkeypatch):
                 "--tier",
                 "D1",
             ],
-            "sitting demonstration is --tier sitting",
+            "sitting demonstrations are --tier sitting or sitting2 (or all)",
         ),
         (["evaluate", "--task", TASK, "--policy", "builtin:smart"], "unknown built-in policy 'smart'"),
         (["evaluate", "--task", TASK, "--policy", "nothing.zip"], "no such model file"),
