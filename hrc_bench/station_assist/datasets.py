@@ -96,7 +96,7 @@ class DatasetsConfig:
 
     @property
     def all_names(self) -> tuple[str, ...]:
-        """D1..D4, then the sitting demonstration if the card has one."""
+        """D1..D4, then the sitting demonstration if the card has one, and sitting2 if it has that too."""
         if not self.sitting_rounds:
             return self.names
         return (*self.names, SITTING, SITTING2) if self.sitting2 else (*self.names, SITTING)
