@@ -533,15 +533,21 @@ def sitting_summary(demo: Demonstration, rounds: int) -> str:
     """One line: whose the sitting demonstration is, its vehicles, images and simulated duration."""
     m = demo.meta
     if m["name"] == SITTING2:
-        first = m["demonstrators"].count(m["demonstrators"][0])
-        return (
-            f"{m['name']}: {m['demonstrators'][0]}'s first {first} vehicles of the sitting, then "
-            f"{m['demonstrators'][-1]}'s {m['rounds'] - first} from their own seeds, {len(demo.times)} images, "
-            f"{duration_s(demo):g} s of simulated time"
-        )
+        return f"{m['name']}: {pair_summary(demo)}"
     return (
         f"{m['name']}: {m['demonstrator']}'s {m['rounds']} vehicles from {m['extends']}'s seeds on (the first "
         f"{min(rounds, m['rounds'])} are {m['extends']}'s), {len(demo.times)} images, "
+        f"{duration_s(demo):g} s of simulated time"
+    )
+
+
+def pair_summary(demo: Demonstration) -> str:
+    """:data:`SITTING2`'s two people, their vehicles, its images and simulated duration."""
+    m = demo.meta
+    first = m["demonstrators"].count(m["demonstrators"][0])
+    return (
+        f"{m['demonstrators'][0]}'s first {first} vehicles of the sitting, then "
+        f"{m['demonstrators'][-1]}'s {m['rounds'] - first} from their own seeds, {len(demo.times)} images, "
         f"{duration_s(demo):g} s of simulated time"
     )
 

@@ -265,14 +265,10 @@ def training_split(
 
 def trained_with(demos: dict[str, Any], train: list[str]) -> str:
     """``training.trained_with``: the training demonstrations and their demonstrators."""
-    from hrc_bench.station_assist.datasets import SITTING, SITTING2, duration_s, sitting_summary
+    from hrc_bench.station_assist.datasets import SITTING, SITTING2, duration_s, pair_summary
 
     if train == [SITTING2]:
-        return (
-            "the sitting split between two people ("
-            + sitting_summary(demos[SITTING2], 0).split(": ", 1)[1]
-            + ")"
-        )
+        return f"the sitting split between two people ({pair_summary(demos[SITTING2])})"
     if train == [SITTING]:
         d = demos[SITTING]
         return (
