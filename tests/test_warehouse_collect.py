@@ -281,14 +281,19 @@ def test_held_out_starts_come_from_their_rule_and_are_new_poses():
 
 
 def test_held_out_scenes_come_from_their_rule_and_move_the_boxes():
-    """The final test's scenes: held-out pose 7 + k with layout k, the rule's, inside the walls, passable."""
+    """The final test's scenes: held-out pose 7 + k with layout k, the rule's, inside the walls, passable, smaller boxes."""
     assert wc.derive_held_out_layouts() == wc.HELD_OUT_LAYOUTS
     card = load_card(TASK)
     assert card.condition == "scene" and list(card.conditions) == list(range(7))  # every scene, only them
-    sizes = [h for _, _, h in wc.BOXES]
+    smallest = min(h for _, _, h in wc.BOXES)
+    assert wc.HELD_OUT_HALF_SIZES == (0.018, 0.034) and smallest == 0.035  # the factor 2 below the study's 35..70 mm
     outside = 0
+    drawn = set()
     for k, layout in enumerate(wc.HELD_OUT_LAYOUTS):
-        assert [h for _, _, h in layout] == sizes  # the study's boxes, moved
+        assert len(layout) == len(wc.BOXES)
+        for _, _, h in layout:  # every box smaller than the study's smallest, in whole millimetres
+            assert 0.018 <= h <= 0.034 and h < smallest and round(h * 1000) == pytest.approx(h * 1000, abs=1e-9)
+            drawn.add(h)
         sx, sy, _ = wc.HELD_OUT_STARTS[k]
         for i, (x, y, h) in enumerate(layout):
             assert max(abs(x), abs(y)) <= 1.0 - 0.05 - h + 1e-9  # 5 cm inside the walls' faces
@@ -297,7 +302,8 @@ def test_held_out_scenes_come_from_their_rule_and_move_the_boxes():
                 assert math.hypot(x - bx, y - by) >= (h + bh) * math.sqrt(2) + 2 * wc.ROBOT_RADIUS - 1e-9
             outside += max(abs(x), abs(y)) > 0.70
         assert layout != wc.BOXES
-    assert outside == 24  # of 49: outside the study's layout's extent (the card says so)
+    assert outside == 21  # of 49: outside the study's layout's extent (the card says so)
+    assert len(drawn) >= 10  # the sizes are spread over the range, not one size
     env = gym.make(TASK)
     u = env.unwrapped
     for k, layout in enumerate(wc.HELD_OUT_LAYOUTS):
@@ -308,15 +314,35 @@ def test_held_out_scenes_come_from_their_rule_and_move_the_boxes():
         assert (px, py) == pytest.approx(wc.HELD_OUT_STARTS[k][:2])
         mocap = [tuple(np.round(u.data.mocap_pos[i], 3)) for i in u._box_mocap]
         assert mocap == [(x, y, h) for x, y, h in layout]
+        for g, (_, _, h) in zip(u._box_geoms, layout, strict=True):  # the cubes are the scene's sizes
+            assert list(u.model.geom_size[g]) == [h, h, h] and list(u.model.geom_aabb[g][3:]) == [h, h, h]
         assert env.step([0.5, 0.5])[4]["total_success"] == 0
     # A start after a scene puts the study's boxes back.
     assert env.reset(seed=0, options={"start": 0})[1]["scene"] is None
     assert u.remaining_boxes() == list(wc.BOXES)
+    fresh = gym.make(TASK).unwrapped.model  # with the study's sizes and bounds exactly as compiled
+    for g in u._box_geoms:
+        for field in ("geom_size", "geom_rbound", "geom_aabb"):
+            assert np.array_equal(getattr(u.model, field)[g], getattr(fresh, field)[g]), field
     for bad in (7, -1, True, 1.0, "0"):
         with pytest.raises(ValueError, match=r"scene must be a held-out scene index in 0\.\.6"):
             env.reset(seed=0, options={"scene": bad})
     with pytest.raises(ValueError, match="not both"):
         env.reset(seed=0, options={"scene": 0, "start": 7})
+
+
+def test_an_episode_does_not_depend_on_the_scenes_before_it():
+    """Resizing the boxes for a scene and back leaves nothing behind: the same episode on a fresh env and on a used one."""
+    env = gym.make(TASK)
+    scripted = ScriptedCollector()
+    fresh_scene = run_episode(gym.make(TASK), scripted, seed=3, options={"scene": 4})
+    fresh_start = run_episode(gym.make(TASK), scripted, seed=3, options={"start": 2})
+    run_episode(env, scripted, seed=1, options={"scene": 6})
+    for fresh, options in ((fresh_start, {"start": 2}), (fresh_scene, {"scene": 4})):
+        used = run_episode(env, scripted, seed=3, options=options)
+        assert np.array_equal(np.array(used.observations), np.array(fresh.observations))
+        assert used.rewards == fresh.rewards and used.info["total_success"] == fresh.info["total_success"]
+        run_episode(env, scripted, seed=1, options={"scene": 0})
 
 
 def test_scripted_collector_and_random_policy_anchor_the_task():

@@ -15,7 +15,7 @@ The Hu-bot study's protocol (Section 4.3), as the task card sets it:
   its Setup I settings and replay buffer): the control.
 - **Final test** (the protocol's ``evaluate``): the best policy of each run, 3 episodes from
   each of the card's ``conditions``, the robot alone: since revision 5 the 7 held-out scenes
-  (held-out start poses with held-out box layouts), none of which any run trains or validates in.
+  (held-out start poses with held-out box layouts; since revision 6 smaller boxes), none of which any run trains or validates in.
 
 A run writes under ``OUT/td3/warehouse_collect/<budget>/run<k>/``: ``setup_i/`` (``config.json``:
 the run's seed, budget, hyperparameters, the exact command, the commit and where it ran,
@@ -278,7 +278,7 @@ def _current(card: TaskCard, done: Path, cls: Any, method: str, label: str) -> d
 
     The final test's records carry the protocol revision they were made under; a summary from an
     older revision (revision 4 moved the test to held-out start poses, revision 5 to held-out
-    scenes, and neither changed anything that trains) is tested again under the current card (:func:`hrc_bench.training.run_log.stale_revisions`).
+    scenes, revision 6 made their boxes smaller, and none changed anything that trains) is tested again under the current card (:func:`hrc_bench.training.run_log.stale_revisions`).
     """
     import json
 

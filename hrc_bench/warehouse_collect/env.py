@@ -98,25 +98,39 @@ def derive_held_out_starts(
     return tuple(kept)
 
 
-def derive_held_out_layouts(
-    seed: int = 2028, wall_clearance: float = 0.05, start_margin: float = 0.10
-) -> tuple[tuple[tuple[float, float, float], ...], ...]:
-    """The rule ``HELD_OUT_LAYOUTS`` come from: one box layout per held-out start pose, from one seeded stream.
+HELD_OUT_HALF_SIZES = (0.018, 0.034)
+"""The held-out boxes' half-sizes (m), revision 6: every box smaller than any of the study's.
 
-    The study's 7 boxes (their sizes, in order) placed anywhere on the arena's floor: each centre
-    x, y uniform in [-lim, lim] m with ``lim = 1 - wall_clearance - half_size`` (the box inside the
-    walls' inner faces, ``wall_clearance`` from them), rounded to 5 cm; redrawn until it clears the
-    scene's start pose as the start rule does (its half-diagonal, the robot's radius and
-    ``start_margin``) and leaves the robot's width (2 x ``ROBOT_RADIUS``) beyond the half-diagonals
-    to every box placed before it, so the robot fits between any two. Layout ``k`` goes with
-    held-out start ``k`` (scene ``k``); the boxes of layout 0, then of layout 1, ... from one stream.
+The study's 7 boxes span half-sizes 0.035..0.070 m, a factor of 2; the held-out sizes are the
+factor-2 range just below it, 0.0175..0.035 m, in whole millimetres: 18..34 mm."""
+
+
+def derive_held_out_layouts(
+    seed: int = 2029,
+    wall_clearance: float = 0.05,
+    start_margin: float = 0.10,
+    half_sizes: tuple[float, float] = HELD_OUT_HALF_SIZES,
+) -> tuple[tuple[tuple[float, float, float], ...], ...]:
+    """The rule ``HELD_OUT_LAYOUTS`` come from: one layout of 7 boxes per held-out start pose, from one seeded stream.
+
+    Each box's half-size is drawn first, uniform over the whole millimetres of ``half_sizes``
+    (outside the study's range: every held-out box is smaller than the study's smallest), then its
+    centre x, y uniform in [-lim, lim] m with ``lim = 1 - wall_clearance - half_size`` (the box
+    inside the walls' inner faces, ``wall_clearance`` from them), rounded to 5 cm; the centre is
+    redrawn until it clears the scene's start pose as the start rule does (its half-diagonal, the
+    robot's radius and ``start_margin``) and leaves the robot's width (2 x ``ROBOT_RADIUS``) beyond
+    the half-diagonals to every box placed before it, so the robot fits between any two. Layout
+    ``k`` goes with held-out start ``k`` (scene ``k``); the boxes of layout 0, then of layout 1, ...
+    from one stream. Revision 5's rule was the same with the study's sizes (seed 2028).
     """
     rng = np.random.default_rng(seed)
     root2 = math.sqrt(2)
+    lo, hi = (round(v * 1000) for v in half_sizes)
     layouts = []
     for sx, sy, _ in HELD_OUT_STARTS:
         placed: list[tuple[float, float, float]] = []
-        for _, _, h in BOXES:
+        for _ in BOXES:
+            h = int(rng.integers(lo, hi + 1)) / 1000
             lim = 1.0 - wall_clearance - h
             while True:
                 x, y = (round(float(v) / 0.05) * 0.05 for v in rng.uniform(-lim, lim, 2))
@@ -136,72 +150,73 @@ def derive_held_out_layouts(
 
 HELD_OUT_LAYOUTS: tuple[tuple[tuple[float, float, float], ...], ...] = (
     (
-        (0.45, 0.85, 0.050),
-        (0.60, -0.20, 0.040),
-        (-0.20, -0.75, 0.060),
-        (-0.90, -0.40, 0.045),
-        (0.70, 0.15, 0.055),
-        (0.25, -0.85, 0.035),
-        (-0.50, 0.80, 0.070),
+        (-0.85, -0.15, 0.022),
+        (0.45, 0.05, 0.031),
+        (-0.15, -0.50, 0.026),
+        (0.10, -0.10, 0.022),
+        (0.40, -0.25, 0.019),
+        (-0.80, -0.90, 0.019),
+        (0.30, 0.75, 0.028),
     ),
     (
-        (-0.50, -0.45, 0.050),
-        (-0.45, -0.80, 0.040),
-        (0.60, -0.30, 0.060),
-        (-0.05, 0.15, 0.045),
-        (-0.70, 0.35, 0.055),
-        (-0.40, 0.85, 0.035),
-        (-0.85, -0.40, 0.070),
+        (0.45, -0.20, 0.020),
+        (-0.65, 0.05, 0.033),
+        (-0.90, 0.65, 0.020),
+        (0.75, -0.50, 0.029),
+        (0.05, 0.20, 0.034),
+        (0.35, -0.85, 0.024),
+        (-0.05, -0.25, 0.029),
     ),
     (
-        (-0.70, 0.25, 0.050),
-        (-0.85, -0.50, 0.040),
-        (0.55, -0.60, 0.060),
-        (0.45, -0.25, 0.045),
-        (0.85, 0.60, 0.055),
-        (0.75, 0.05, 0.035),
-        (-0.35, -0.25, 0.070),
+        (-0.55, 0.10, 0.030),
+        (-0.10, 0.15, 0.021),
+        (0.85, 0.55, 0.031),
+        (0.90, -0.25, 0.020),
+        (-0.45, -0.30, 0.019),
+        (0.30, -0.35, 0.024),
+        (-0.85, 0.90, 0.020),
     ),
     (
-        (-0.55, 0.80, 0.050),
-        (0.00, 0.05, 0.040),
-        (-0.45, -0.05, 0.060),
-        (-0.90, -0.75, 0.045),
-        (0.60, 0.30, 0.055),
-        (0.55, -0.55, 0.035),
-        (-0.30, -0.80, 0.070),
+        (0.20, -0.15, 0.025),
+        (-0.10, -0.80, 0.032),
+        (-0.55, 0.75, 0.032),
+        (-0.35, -0.05, 0.029),
+        (-0.15, 0.25, 0.032),
+        (-0.10, -0.15, 0.023),
+        (0.15, 0.70, 0.022),
     ),
     (
-        (-0.30, 0.35, 0.050),
-        (-0.80, -0.70, 0.040),
-        (0.85, 0.15, 0.060),
-        (0.85, -0.45, 0.045),
-        (-0.75, 0.30, 0.055),
-        (-0.50, -0.30, 0.035),
-        (0.05, 0.35, 0.070),
+        (-0.05, 0.45, 0.031),
+        (0.10, -0.05, 0.023),
+        (0.90, 0.40, 0.024),
+        (0.80, 0.00, 0.029),
+        (0.70, -0.30, 0.028),
+        (-0.40, -0.35, 0.023),
+        (-0.45, 0.90, 0.033),
     ),
     (
-        (0.60, -0.20, 0.050),
-        (-0.05, 0.15, 0.040),
-        (0.85, 0.20, 0.060),
-        (-0.80, 0.65, 0.045),
-        (-0.85, 0.15, 0.055),
-        (0.35, -0.75, 0.035),
-        (-0.20, 0.65, 0.070),
+        (-0.45, 0.30, 0.030),
+        (0.35, 0.90, 0.034),
+        (-0.90, -0.90, 0.025),
+        (-0.15, -0.05, 0.033),
+        (0.40, -0.75, 0.034),
+        (-0.45, -0.70, 0.032),
+        (0.80, 0.80, 0.032),
     ),
     (
-        (0.45, 0.50, 0.050),
-        (0.50, 0.05, 0.040),
-        (-0.10, 0.30, 0.060),
-        (0.25, -0.70, 0.045),
-        (0.85, 0.55, 0.055),
-        (0.80, 0.00, 0.035),
-        (-0.60, 0.40, 0.070),
+        (-0.10, 0.05, 0.022),
+        (-0.40, -0.10, 0.028),
+        (-0.85, -0.25, 0.026),
+        (0.80, 0.20, 0.018),
+        (-0.55, 0.25, 0.026),
+        (0.75, -0.50, 0.027),
+        (0.25, -0.70, 0.020),
     ),
 )
-"""The final test's 7 box layouts (task card revision 5), layout ``k`` with held-out start ``k``:
-scene ``k``, the ``scene`` reset option. The study's boxes (sizes, in order) anywhere on the floor,
-24 of the 49 outside the study's layout's extent (|x|, |y| <= 0.70 m). Derived by
+"""The final test's 7 box layouts (task card revision 6), layout ``k`` with held-out start ``k``:
+scene ``k``, the ``scene`` reset option. 7 boxes anywhere on the floor, each smaller than the
+study's smallest (half-sizes 18..34 mm, ``HELD_OUT_HALF_SIZES``; the study's are 35..70 mm), 21 of
+the 49 outside the study's layout's extent (|x|, |y| <= 0.70 m). Derived by
 :func:`derive_held_out_layouts` (a test re-derives them) before any run from them, never chosen by
 a result."""
 
@@ -295,8 +310,9 @@ class WarehouseCollectEnv(gym.Env):
     card's final test at revision 4); ``None`` samples a training pose uniformly from the seed.
     The 7 boxes are in the study's layout (``BOXES``). ``reset(options={"scene": k})``, k in 0..6,
     is held-out scene k, the final test's since revision 5: held-out pose ``7 + k`` with held-out
-    box layout k (``HELD_OUT_LAYOUTS``, the same boxes elsewhere on the floor); ``info["scene"]``
-    is k (``None`` for a ``start``), ``info["start"]`` the pose. All 7 boxes are in place.
+    box layout k (``HELD_OUT_LAYOUTS``: 7 boxes elsewhere on the floor, each smaller than the
+    study's smallest, since revision 6); ``info["scene"]`` is k (``None`` for a ``start``),
+    ``info["start"]`` the pose. All 7 boxes are in place.
 
     ## Episode End
     Terminated when all 7 boxes are approached (``info["is_success"]``). Truncated at 200 steps by
@@ -343,8 +359,9 @@ class WarehouseCollectEnv(gym.Env):
     ## Version History
     - v0: initial release. Task card revision 4 added the held-out start poses 7..13 (the final
       test's); revision 5 the held-out scenes 0..6 (the reset option ``scene``: a held-out pose
-      with a held-out box layout, the final test's). Poses 0..6 in the study's layout, and
-      everything else, are unchanged.
+      with a held-out box layout, the final test's); revision 6 made the scenes' boxes smaller
+      than the study's (half-sizes 18..34 mm). Poses 0..6 in the study's layout, and everything
+      else, are unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2.5}  # noqa: RUF012
@@ -510,8 +527,14 @@ class WarehouseCollectEnv(gym.Env):
         d.qpos[:7] = (x, y, 0.0, math.cos(half), 0.0, 0.0, math.sin(half))
         boxes = self._boxes
         for i, mocap in enumerate(self._box_mocap):
-            d.mocap_pos[mocap] = (boxes[i][0], boxes[i][1], boxes[i][2])
-            m.geom_group[self._box_geoms[i]] = 0
+            h = boxes[i][2]
+            d.mocap_pos[mocap] = (boxes[i][0], boxes[i][1], h)
+            g = self._box_geoms[i]
+            m.geom_group[g] = 0
+            if m.geom_size[g, 0] != h:  # a scene's box sizes (or the study's back): the cube and its bounds
+                m.geom_size[g] = h
+                m.geom_rbound[g] = math.sqrt(h * h + h * h + h * h)  # as MuJoCo compiles it
+                m.geom_aabb[g] = (0.0, 0.0, 0.0, h, h, h)
         mujoco.mj_forward(m, d)
         self._remaining = list(range(len(boxes)))
         self._remaining_boxes = list(boxes)
