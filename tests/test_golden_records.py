@@ -70,11 +70,13 @@ GOLDEN = {  # computed at 5202076, before the restructure
         "expert",
     ): "918c152f6e4311f48e896e003d254e9beb354d9979f0585764cbb6833d376839",
     # WarehouseCollect's card revision 4 moved the final test to held-out start poses, revision 5 to
-    # held-out scenes (poses with box layouts), so its plan's first episodes are new ones (computed
-    # at revision 5); the older plans' episodes, the training poses' (revision 3) and the held-out
-    # poses' (revision 4), are as they were (OLDER_PLANS)
-    ("HRC/WarehouseCollect-v0", "random"): "5cb12aff60c53446ddcc82954c9c1c14c72cb397c96dda808f50d3efebde6115",
-    ("HRC/WarehouseCollect-v0", "expert"): "12593fbc5e6ef99e6df4d8ba532999c2c37ea6971957cb1528e269ec48bd77af",
+    # held-out scenes (poses with box layouts), revision 6 made the scenes' boxes smaller, so its
+    # plan's first episodes are new ones (computed at revision 6; the scene option is the card's
+    # test set, versioned by the card's revision that every record carries, while the study's poses
+    # and layout, what v0 trains in, are unchanged); the older plans' episodes, the training poses'
+    # (revision 3) and the held-out poses' (revision 4), are as they were (OLDER_PLANS)
+    ("HRC/WarehouseCollect-v0", "random"): "3182f32651ed8298d5a0db35379f058296c1e4aa966da625e0d748b8ac693290",
+    ("HRC/WarehouseCollect-v0", "expert"): "7ad47e5ee03f068376159efac2ae0da972550684c816484146b9474eb774ca35",
 }
 
 OLDER_PLANS: dict[tuple[str, str, str], tuple[dict[str, Any], str]] = {

@@ -286,13 +286,17 @@ def test_held_out_scenes_come_from_their_rule_and_move_the_boxes():
     card = load_card(TASK)
     assert card.condition == "scene" and list(card.conditions) == list(range(7))  # every scene, only them
     smallest = min(h for _, _, h in wc.BOXES)
-    assert wc.HELD_OUT_HALF_SIZES == (0.018, 0.034) and smallest == 0.035  # the factor 2 below the study's 35..70 mm
+    assert (
+        wc.HELD_OUT_HALF_SIZES == (0.018, 0.034) and smallest == 0.035
+    )  # the factor 2 below the study's 35..70 mm
     outside = 0
     drawn = set()
     for k, layout in enumerate(wc.HELD_OUT_LAYOUTS):
         assert len(layout) == len(wc.BOXES)
         for _, _, h in layout:  # every box smaller than the study's smallest, in whole millimetres
-            assert 0.018 <= h <= 0.034 and h < smallest and round(h * 1000) == pytest.approx(h * 1000, abs=1e-9)
+            assert (
+                0.018 <= h <= 0.034 and h < smallest and round(h * 1000) == pytest.approx(h * 1000, abs=1e-9)
+            )
             drawn.add(h)
         sx, sy, _ = wc.HELD_OUT_STARTS[k]
         for i, (x, y, h) in enumerate(layout):
