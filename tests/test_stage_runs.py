@@ -219,3 +219,34 @@ def test_a_run_leaves_nothing_in_the_temporary_folder(tmp_path, monkeypatch):
     monkeypatch.delenv("SB3_LOGDIR", raising=False)  # the conftest's, which SB3 would use instead
     stage_runs.run_setup_i(TASK, [0], "smoke", tmp_path / "runs", progress=False, override=TINY)
     assert not list(scratch.glob("SB3-*"))
+
+
+def test_a_tier_with_the_same_setup_i_copies_it_rather_than_training_again(
+    finished_copy, capsys, monkeypatch
+):
+    """Setup I at a tier whose steps, stage steps and hyperparameters equal another tier's finished one is that run, copied.
+
+    ``sitting`` and ``full`` train the same Setup I (they differ in Setup II's stages): a run finished
+    at one is not trained again at the other. A tier that trains differently trains.
+    """
+    out = finished_copy
+    smoke = out / "td3/warehouse_collect/smoke/run0/setup_i"
+    summary = json.loads((smoke / "summary.json").read_text())
+    monkeypatch.setattr(stage_runs, "_stage_loop", lambda *a, **k: pytest.fail("trained again"))
+    capsys.readouterr()
+    path = stage_runs.run_setup_i(TASK, [0], "sitting", out, progress=False, override=TINY)
+    assert "the smoke tier's Setup I trains the same" in capsys.readouterr().err
+    copied = out / "td3/warehouse_collect/sitting/run0/setup_i"
+    again = json.loads((copied / "summary.json").read_text())
+    assert again["copied_from"]["tier"] == "smoke"
+    assert {k: v for k, v in again.items() if k != "copied_from"} == summary
+    assert (copied / "best/model.zip").read_bytes() == (smoke / "best/model.zip").read_bytes()
+    assert not (out / "td3/warehouse_collect/sitting/run0/setup_i.copying").exists()
+    data = json.loads(path.read_text())
+    assert data["training"]["runs"]["0"]["copied_from"]["tier"] == "smoke"
+    assert [r["total_success"] for r in load_results(path).records] == [
+        r["total_success"] for r in summary["records"]
+    ]
+    # another stage size is another training: not copied
+    with pytest.raises(pytest.fail.Exception, match="trained again"):
+        stage_runs.run_setup_i(TASK, [0], "full", out, progress=False, override={**TINY, "stage_steps": 50})

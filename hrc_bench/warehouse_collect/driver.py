@@ -239,6 +239,8 @@ def setup_i(
     folder = run_dir / "setup_i"
     label = f"td3 run {seed} setup I"
     done = folder / "summary.json"
+    if not done.exists() and not (folder / "checkpoint").exists():
+        _copy_same_setup_i(card, seed, budget, run_dir, label)
     if done.exists():
         run_log.reused(label, done)
         return _current(card, done, TD3, "td3", label)
@@ -271,6 +273,64 @@ def setup_i(
     atomic_write_json(done, summary)
     shutil.rmtree(folder / "checkpoint", ignore_errors=True)
     return summary
+
+
+SETUP_I_BUDGET = ("steps", "stage_steps")
+"""The budget values Setup I trains by: two tiers equal in these (and in the hyperparameters) train
+the same Setup I, seed for seed (``sitting`` and ``full`` differ only in Setup II's stages)."""
+
+
+def same_setup_i(card: TaskCard, seed: int, budget: dict[str, int], run_dir: Path) -> Path | None:
+    """Another tier's finished Setup I of this run that trained exactly as this one would, or ``None``.
+
+    Looked for beside this tier's folder (``OUT/td3/<task>/<tier>/run<k>/setup_i``): the same task,
+    seed and hyperparameters, and the same :data:`SETUP_I_BUDGET` values.
+    """
+    import json
+
+    here = run_dir.parent
+    hp = json.loads(json.dumps(load_hyperparams("td3", card.id)))  # as a config.json holds them
+    if not here.parent.is_dir():
+        return None
+    for tier in sorted(p for p in here.parent.iterdir() if p.is_dir() and p.name != here.name):
+        src = tier / run_dir.name / "setup_i"
+        if not (src / "summary.json").is_file() or not (src / "best" / "model.zip").is_file():
+            continue
+        try:
+            config = json.loads((src / "config.json").read_text())
+        except (OSError, ValueError):
+            continue
+        values = config.get("budget_values") or {}
+        if (
+            config.get("task") == card.id
+            and config.get("seed") == seed
+            and config.get("hyperparameters") == hp
+            and all(values.get(k) == budget[k] for k in SETUP_I_BUDGET)
+        ):
+            return src
+    return None
+
+
+def _copy_same_setup_i(card: TaskCard, seed: int, budget: dict[str, int], run_dir: Path, label: str) -> None:
+    """Copy another tier's identical finished Setup I into this run's folder (atomically), if there is one."""
+    import json
+
+    src = same_setup_i(card, seed, budget, run_dir)
+    if src is None:
+        return
+    folder = run_dir / "setup_i"
+    tmp = run_dir / "setup_i.copying"
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(src, tmp, ignore=shutil.ignore_patterns("checkpoint"))
+    summary = json.loads((tmp / "summary.json").read_text())
+    summary["copied_from"] = {"tier": src.parent.parent.name, "path": str(src)}
+    atomic_write_json(tmp / "summary.json", summary)
+    shutil.rmtree(folder, ignore_errors=True)  # a config.json alone: nothing trained yet
+    tmp.rename(folder)
+    run_log.say(
+        f"{label}: the {src.parent.parent.name} tier's Setup I trains the same (steps, stage steps and "
+        f"hyperparameters equal), copied from {src}"
+    )
 
 
 def _current(card: TaskCard, done: Path, cls: Any, method: str, label: str) -> dict[str, Any]:
@@ -483,7 +543,15 @@ def run_setup_i(
         base / "config.json",
         {"command": " ".join(sys.argv), "commit": git_commit(), "budget": values, "node": run_log.node()},
     )
-    reused = {s for s in seeds if (base / f"run{s}" / "setup_i" / "summary.json").exists()}
+    reused = {
+        s
+        for s in seeds
+        if (base / f"run{s}" / "setup_i" / "summary.json").exists()
+        or (
+            not (base / f"run{s}" / "setup_i" / "checkpoint").exists()
+            and same_setup_i(card, s, values, base / f"run{s}") is not None
+        )
+    }  # finished earlier, here or at another tier
     if not write_results:  # the inspection is the results file's (recomputed whenever it is written)
         for s in tqdm(seeds, desc=f"TD3 Setup I {task} [{budget}]", unit="run", disable=not progress):
             setup_i(card, s, values, base / f"run{s}", progress)
