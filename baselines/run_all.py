@@ -101,7 +101,8 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
         cost["tqc_pick"] = 85
     else:
         letter_seeds, seeds = "0-4", "0-4"
-        cost = {"dqfd": 3000, "dqn": 2000, "td3": 30000, "td3_help": 8000, "cnn": 4000, "cql": 8000}
+        # TD3's: the study's 21 runs
+        cost = {"dqfd": 3000, "dqn": 2000, "td3": 63000, "td3_help": 16800, "cnn": 4000, "cql": 8000}
         cost["tqc"] = 2000
         cost["tqc_pick"] = (
             5 * 2000
@@ -218,8 +219,8 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
 
 
 def sitting_plan(out: str, publish: bool) -> list[Job]:
-    """The ``sitting`` tier's jobs: every reference and comparison method, 5 seeds (10 runs for TD3, 10
-    seeds for CobotPickPlace's methods), on the tier's own datasets, then each study's paired
+    """The ``sitting`` tier's jobs: every reference and comparison method, 5 seeds (the study's 21 runs
+    for TD3, 10 seeds for CobotPickPlace's methods), on the tier's own datasets, then each study's paired
     comparison (``hrc-bench compare``).
 
     The untrained reference policies are the same at every tier (``anchors.py``, the CNN's
@@ -254,8 +255,8 @@ def sitting_plan(out: str, publish: bool) -> list[Job]:
         Job("dqfd-letter", script("dqfd", "--task", LETTER, "--seeds", "0-4"), ("letter-data",), 260),
         Job("dqn-letter", script("dqfd", "--algo", "dqn", "--task", LETTER, "--seeds", "0-4"), ("letter-data",), 35),
         Job("anchors-letter", (py, "baselines/anchors.py", "--task", LETTER, *o), cost=5),
-        Job("td3-warehouse", script("td3", "--task", WAREHOUSE), cost=30000),
-        Job("td3-help-warehouse", script("td3_human", "--task", WAREHOUSE), ("td3-warehouse",), 6500),
+        Job("td3-warehouse", script("td3", "--task", WAREHOUSE), cost=63000),  # the study's 21 runs
+        Job("td3-help-warehouse", script("td3_human", "--task", WAREHOUSE), ("td3-warehouse",), 13650),
         Job("anchors-warehouse", (py, "baselines/anchors.py", "--task", WAREHOUSE, *o), cost=10),
         Job("station-data", data(STATION_SMALL, "--budget", "sitting"), cost=60),
         Job("station-val-test", data(STATION_SMALL, "--tier", "D3"), cost=20),
