@@ -543,15 +543,7 @@ def run_setup_i(
         base / "config.json",
         {"command": " ".join(sys.argv), "commit": git_commit(), "budget": values, "node": run_log.node()},
     )
-    reused = {
-        s
-        for s in seeds
-        if (base / f"run{s}" / "setup_i" / "summary.json").exists()
-        or (
-            not (base / f"run{s}" / "setup_i" / "checkpoint").exists()
-            and same_setup_i(card, s, values, base / f"run{s}") is not None
-        )
-    }  # finished earlier, here or at another tier
+    reused = {s for s in seeds if (base / f"run{s}" / "setup_i" / "summary.json").exists()}
     if not write_results:  # the inspection is the results file's (recomputed whenever it is written)
         for s in tqdm(seeds, desc=f"TD3 Setup I {task} [{budget}]", unit="run", disable=not progress):
             setup_i(card, s, values, base / f"run{s}", progress)
@@ -561,6 +553,7 @@ def run_setup_i(
         {**setup_i(card, s, values, base / f"run{s}", progress), **inspect(card, base / f"run{s}")}
         for s in tqdm(seeds, desc=f"TD3 Setup I {task} [{budget}]", unit="run", disable=not progress)
     ]
+    reused |= {s["seed"] for s in summaries if "copied_from" in s}  # finished earlier, at another tier
     classes = {q: sum(s["quality"] == q for s in summaries) for q in QUALITY}
     path = _write(
         out,
