@@ -220,8 +220,8 @@ def whole_plan(budget: str, out: str, publish: bool) -> list[Job]:
 
 def sitting_plan(out: str, publish: bool) -> list[Job]:
     """The ``sitting`` tier's jobs: every reference and comparison method, 5 seeds (the study's 21 runs
-    for TD3, 10 seeds for CobotPickPlace's methods), on the tier's own datasets, then each study's paired
-    comparison (``hrc-bench compare``).
+    for TD3, 10 seeds for CobotPickPlace's and StationAssist's methods), on the tier's own datasets,
+    then each study's paired comparison (``hrc-bench compare``).
 
     The untrained reference policies are the same at every tier (``anchors.py``, the CNN's
     ``--reference``); TeleopAssist's operator references come with the TQC + HER job. Costs are
@@ -263,13 +263,15 @@ def sitting_plan(out: str, publish: bool) -> list[Job]:
         Job("station-test", data(STATION_SMALL, "--tier", "D4"), cost=20),
         Job(
             "cnn-sitting-station",
-            script("cnn", "--task", STATION_SMALL, "--val", "D3", "--test", "D4", "--seeds", "0-4"),
-            ("station-data", "station-val-test", "station-test"), 7500,
+            script("cnn", "--task", STATION_SMALL, "--val", "D3", "--test", "D4", "--seeds", "0-9"),
+            ("station-data", "station-val-test", "station-test"), 21000,  # measured: 35 min a seed
         ),
-        Job(  # the sitting split between two people: the study's Table II question at the same human time
+        # the sitting split between two people: the study's Table II question at the same human time;
+        # 10 seeds, as at 5 the paired CI crossed 0 (+0.01 [-0.03, +0.07]) and issue 24 asks 10 then
+        Job(
             "cnn-sitting2-station",
-            script("cnn", "--task", STATION_SMALL, "--train", "sitting2", "--val", "D3", "--test", "D4", "--seeds", "0-4"),
-            ("station-data", "station-val-test", "station-test"), 7500,
+            script("cnn", "--task", STATION_SMALL, "--train", "sitting2", "--val", "D3", "--test", "D4", "--seeds", "0-9"),
+            ("station-data", "station-val-test", "station-test"), 21000,
         ),
         Job("cobot-data", data(COBOT, "--budget", "sitting"), cost=400),
         # CobotPickPlace's three methods at 10 seeds: at 5, CQL-SAC minus behaviour cloning's paired
