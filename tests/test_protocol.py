@@ -67,6 +67,22 @@ def test_results_file_metadata():
         res["meta"]
     )
     assert res["meta"]["packages"]["hrc-bench"] == hrc_bench.__version__
+    assert res["meta"]["hardware"] == protocol.hardware()
+
+
+@pytest.mark.parametrize(
+    ("flags", "level"),
+    [("fpu avx avx2 avx512f avx512bw", "AVX-512"), ("fpu avx avx2 fma", "AVX2"), ("fpu avx", "AVX")],
+)
+def test_hardware_names_the_cpu_and_its_vector_level(flags, level):
+    """The vector level decides training's floating point: a file says which it was made with."""
+    cpuinfo = f"processor\t: 0\nmodel name\t: Some CPU 9000\nflags\t\t: {flags}\n\nprocessor\t: 1\nmodel name\t: other\n"
+    described = protocol.hardware(cpuinfo).split(", ")
+    assert described[1:] == [f"{protocol._cpus()} CPUs", "Some CPU 9000", level]
+
+
+def test_hardware_without_cpuinfo_names_the_machine_and_its_cpus():
+    assert protocol.hardware("").split(", ")[1:] == [f"{protocol._cpus()} CPUs"]
 
 
 class _UnevenEnv(gymnasium.Env):

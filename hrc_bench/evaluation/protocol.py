@@ -396,13 +396,41 @@ def results_file(
             "packages": package_versions(),
             "commit": git_commit(),
             "command": " ".join(sys.argv),
-            "hardware": f"{platform.machine()} {platform.processor() or ''} ".strip() + f", {_cpus()} CPUs",
+            "hardware": hardware(),
             "wall_time_s": None if wall_time_s is None else round(wall_time_s, 3),
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         },
         "records": records,
         "training": training,
     }
+
+
+def hardware(cpuinfo: str | None = None) -> str:
+    """The machine a file was made on: architecture, CPUs, and on Linux the CPU's model and vector
+    level, e.g. ``x86_64, 2 CPUs, AMD EPYC, AVX2``.
+
+    Training's floating point depends on the vector level (numpy and torch pick their kernels by
+    it), so the same seed can train other weights on an AVX-512 machine than on an AVX2 one; the
+    level in the file says which. ``cpuinfo``: ``/proc/cpuinfo``'s text (read when None; absent
+    off Linux).
+    """
+    text = cpuinfo
+    if text is None:
+        with contextlib.suppress(OSError):
+            text = Path("/proc/cpuinfo").read_text(errors="replace")
+    parts = [f"{platform.machine()} {platform.processor() or ''}".strip(), f"{_cpus()} CPUs"]
+    fields: dict[str, str] = {}
+    for line in (text or "").splitlines():
+        key, sep, value = line.partition(":")
+        if sep and key.strip() not in fields:
+            fields[key.strip()] = value.strip()
+    if fields.get("model name"):
+        parts.append(fields["model name"])
+    flags = set(fields.get("flags", "").split())
+    vector = (("avx512f", "AVX-512"), ("avx2", "AVX2"), ("avx", "AVX"))
+    levels = [name for flag, name in vector if flag in flags]
+    parts += levels[:1]  # the highest
+    return ", ".join(parts)
 
 
 def _cpus() -> int:
