@@ -178,11 +178,14 @@ def evaluate_part(
 
 
 def cmd_evaluate(args: argparse.Namespace) -> None:
+    from dataclasses import replace
+
     import gymnasium as gym
 
     from hrc_bench.cards import load_card
     from hrc_bench.evaluation.protocol import evaluate, results_file
     from hrc_bench.io import atomic_write_json
+    from hrc_bench.results.submissions import MIN_TRAIN_SEEDS
 
     card = load_card(args.task).evaluated_at(args.budget)  # a tier may evaluate fewer episodes
     limit = card.human_minutes_limit(args.budget)
@@ -205,6 +208,14 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         )
     if args.train_seeds is None and len(args.policy) > 1:
         raise UsageError("several --policy values need --train-seeds, one seed per policy (e.g. 0-2)")
+    trained = {s for s in seeds if s is not None}
+    fewest = MIN_TRAIN_SEEDS.get(args.budget, 0)
+    if trained and len(trained) < fewest:  # a warning: a local look at fewer seeds is fine
+        print(
+            f"note: {len(trained)} train seed(s) at budget {args.budget!r}; `hrc-bench submit` needs at "
+            f"least {fewest} (--policy and --train-seeds, one per seed)",
+            file=sys.stderr,
+        )
     method = args.method or _method_name(args.policy[0])
     start = time.perf_counter()
     records = []
@@ -237,7 +248,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
         print(f"wrote {len(records)} episode records to {args.out}")
     from hrc_bench.evaluation.scoring import format_table, summarize
 
-    print(format_table(summarize(records, card)))
+    print(format_table([replace(s, budget=args.budget) for s in summarize(records, card)]))
 
 
 def cmd_validate(args: argparse.Namespace) -> None:

@@ -84,6 +84,29 @@ def test_evaluate_score_and_leaderboard(tmp_path, capsys):
     assert "builtin:expert" in table and "builtin:random" in table
 
 
+def test_evaluate_names_the_budget_and_warns_of_too_few_seeds(tmp_path, capsys):
+    """The printed table's budget column is --budget's; fewer seeds than `submit` needs get a note."""
+    argv = [
+        "evaluate",
+        "--task",
+        TASK,
+        "--policy",
+        "builtin:expert",
+        "--train-seed",
+        "0",
+        "--budget",
+        "sitting",
+    ]
+    code, out, err = run(capsys, *argv, "--out", str(tmp_path / "one.json"))
+    assert code == 0, err
+    assert "note: 1 train seed(s) at budget 'sitting'; `hrc-bench submit` needs at least 5" in err
+    header, _, row = out.strip().splitlines()[-3:]
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[[c.strip() for c in header.strip("|").split("|")].index("budget")] == "sitting"
+    code, out, err = run(capsys, "evaluate", "--task", TASK, "--policy", "builtin:random")
+    assert code == 0 and "note:" not in err, err  # untrained: no seeds to count
+
+
 def test_evaluate_importable_callable(tmp_path, capsys, monkeypatch):
     (tmp_path / "my_policy.py").write_text("def act(obs):\n    return int(obs[len(obs) - 1].argmax())\n")
     monkeypatch.syspath_prepend(str(tmp_path))

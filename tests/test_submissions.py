@@ -217,6 +217,30 @@ def test_too_few_train_seeds_at_full_budget(tmp_path, evaluated):
     refused(write(tmp_path, _edit(evaluated, one_seed)), "1 train seed.s. at budget 'full'; at least 3")
 
 
+def test_too_few_train_seeds_at_sitting_budget(tmp_path, evaluated):
+    def three_seeds(d: dict[str, Any]) -> None:  # every protocol episode, once per train seed
+        d["meta"].update(budget="sitting", train_seeds=[0, 1, 2])
+        d["records"] = [dict(r, train_seed=seed) for seed in (0, 1, 2) for r in d["records"]]
+
+    refused(write(tmp_path, _edit(evaluated, three_seeds)), "3 train seed.s. at budget 'sitting'; at least 5")
+
+
+def test_submit_page_states_each_tiers_seed_minimum():
+    """docs/submit.md names the minimum `submit` enforces at every tier, so a user learns it first."""
+    from hrc_bench.results.submissions import MIN_TRAIN_SEEDS
+
+    text = " ".join((Path(__file__).resolve().parent.parent / "docs" / "submit.md").read_text().split())
+    assert set(MIN_TRAIN_SEEDS) == {"sitting", "full", "smoke"}, "name a new tier's minimum in docs/submit.md"
+    for tier, fewest in MIN_TRAIN_SEEDS.items():
+        assert f"{fewest} at `{tier}`" in text or f"{fewest} train seeds at the `{tier}`" in text, tier
+
+
+def test_a_file_without_meta_says_so(tmp_path, evaluated):
+    refused(
+        write(tmp_path, _edit(evaluated, lambda d: d.pop("meta"))), "it has no 'meta'; expected an object"
+    )
+
+
 def test_a_task_version_that_is_not_current(tmp_path, evaluated):
     gym.register(id="HRC/LetterAssembly-v1", entry_point="hrc_bench.letter_assembly.env:LetterAssemblyEnv")
     try:

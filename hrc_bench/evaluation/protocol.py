@@ -229,7 +229,7 @@ def _run_one_by_one(
 ) -> list[Rolled]:
     envs: dict[str, gym.Env] = {}
     rolled = []
-    for ep in tqdm(plan, desc=f"evaluate {policy_id}", disable=not progress, unit="ep"):
+    for ep in tqdm(plan, desc=f"evaluate {policy_id}", disable=None if progress else True, unit="ep"):
         if ep.human not in envs:
             envs[ep.human] = gym.make(env_id, human=ep.human)
         episode = run_episode(envs[ep.human], policy, ep.reset_seed, _options(card, ep))
@@ -257,7 +257,7 @@ def _run_lockstep(
     infos: list[dict[str, Any]] = [{} for _ in plan]
     actions: list[list[Any]] = [[] for _ in plan]
     active = list(range(len(plan)))
-    bar = tqdm(total=len(plan), desc=f"evaluate {policy_id}", disable=not progress, unit="ep")
+    bar = tqdm(total=len(plan), desc=f"evaluate {policy_id}", disable=None if progress else True, unit="ep")
     while active:
         chosen = policy.act_batch(np.stack([obs[i] for i in active]))
         still = []

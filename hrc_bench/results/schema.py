@@ -302,7 +302,9 @@ def parse_results(data: Any, path: str | Path = "<results>") -> Results:
         raise ResultsError(
             f"{name}: unknown top-level key {unknown[0]!r}; a results file has {', '.join(_TOP_LEVEL)}"
         )
-    _check_meta(data.get("meta"), name)
+    if "meta" not in data:
+        raise ResultsError(f"{name}: it has no 'meta'; expected an object with {', '.join(_META_TYPES)}")
+    _check_meta(data["meta"], name)
     for part in ("meta", "training", "submission"):  # records are checked field by field below
         if part in data:
             _check_values(data[part], f"{name}: {part}")
