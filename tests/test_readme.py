@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import re
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -155,3 +156,34 @@ def test_readme_station_assist_figures_are_the_results_files():
         f"each succeeds in {first[0]} of {first[1]} episodes with the first three and in {second[0]} of {second[1]} with the other three"
         in text
     )
+
+
+def test_readme_station_assist_sitting_behaviour_is_the_results_files():
+    """What the StationAssist paragraphs say the sitting CNNs do with the three out-of-range
+    assemblers (the action each episode takes most, sub-assemblies done, vehicles assembled) is
+    counted from the published files' records, not typed."""
+    text = " ".join(
+        README.read_text(encoding="utf-8").split("### HRC/StationAssist-v0")[1].split("###")[0].split()
+    )
+    outside = ("brisk", "languid", "restless")
+
+    def records(tag: str) -> list[dict]:
+        path = README.parent / "leaderboards" / "submissions" / f"cnn_{tag}_station_assist_small_sitting.json"
+        return [r for r in json.loads(path.read_text())["records"] if r["human"] in outside]
+
+    one = records("sitting")
+    modal = Counter(
+        Counter(r["actions"]).most_common(1)[0][0] for r in one
+    )  # 0 hold, 1 left wheels, 3 front bumper
+    assert set(modal) <= {0, 1, 3}
+    assert f"none of those {len(one)} episodes gets one sub-assembly done" in text and not any(
+        r["subassemblies_done"] for r in one
+    )
+    assert (
+        f"In {modal[0]} of them the CNN mostly holds the chassis still; in the others it keeps it at the "
+        f"left wheels' station ({modal[1]}) or the front bumper's ({modal[3]})"
+    ) in text
+    two = records("sitting2")
+    done = sum(r["subassemblies_done"] for r in two) / len(two)
+    assert f"gets {done:.1f} of the 4 sub-assemblies done with `brisk`, `languid` and `restless`" in text
+    assert f"assembles {sum(r['success'] for r in two)} of their {len(two)} vehicles" in text
