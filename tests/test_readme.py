@@ -15,6 +15,11 @@ README = Path(__file__).resolve().parent.parent / "README.md"
 BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), flags=re.S)
 
 
+def _section(task: str) -> str:
+    """The README's section on ``task`` (from its ``### task`` heading to the next), whitespace folded."""
+    return " ".join(README.read_text(encoding="utf-8").split(f"### {task}")[1].split("###")[0].split())
+
+
 def test_readme_has_python_examples():
     assert BLOCKS
 
@@ -46,9 +51,7 @@ def test_readme_confidence_intervals_are_leaderboard_rows():
 def test_readme_cobot_figures_are_the_results_files():
     """The CobotPickPlace paragraph's revision-3 TSR of each method is its archived file's mean success
     (3 decimals: 0.946 is not the target's 0.95), and it names the archive."""
-    text = " ".join(
-        README.read_text(encoding="utf-8").split("### HRC/CobotPickPlace-v0")[1].split("###")[0].split()
-    )
+    text = _section("HRC/CobotPickPlace-v0")
     archive = "leaderboards/archive/cobot_pick_place_revision3"
     assert f"`{archive}/`" in text
 
@@ -64,9 +67,7 @@ def test_readme_cobot_figures_are_the_results_files():
 
 def test_readme_cobot_full_figures_are_the_published_files():
     """The CobotPickPlace paragraph's `full` TSRs at the current revision are the published files'."""
-    text = " ".join(
-        README.read_text(encoding="utf-8").split("### HRC/CobotPickPlace-v0")[1].split("###")[0].split()
-    )
+    text = _section("HRC/CobotPickPlace-v0")
     files = README.parent / "leaderboards" / "submissions"
 
     def records(name: str) -> list[dict]:
@@ -94,9 +95,7 @@ def test_readme_station_assist_figures_are_the_results_files():
     Its `full` figures are protocol revision 3's (the files archived with it, which it names); its
     revision-4 sentence is the published `sitting` file's.
     """
-    text = " ".join(
-        README.read_text(encoding="utf-8").split("### HRC/StationAssist-v0")[1].split("###")[0].split()
-    )
+    text = _section("HRC/StationAssist-v0")
     archive = "leaderboards/archive/station_assist_small_revision3"
     assert f"`{archive}/`" in text
     slowest, to_best, weights = {}, {}, set()
@@ -162,9 +161,7 @@ def test_readme_station_assist_sitting_behaviour_is_the_results_files():
     """What the StationAssist paragraphs say the sitting CNNs do with the three out-of-range
     assemblers (the action each episode takes most, sub-assemblies done, vehicles assembled) is
     counted from the published files' records, not typed."""
-    text = " ".join(
-        README.read_text(encoding="utf-8").split("### HRC/StationAssist-v0")[1].split("###")[0].split()
-    )
+    text = _section("HRC/StationAssist-v0")
     outside = ("brisk", "languid", "restless")
 
     def records(tag: str) -> list[dict]:
